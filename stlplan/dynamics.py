@@ -1,0 +1,111 @@
+"""Robot dynamics: the paper's unicycle (RK4) and the single integrator, batched.
+
+Unicycle state ``(x, y, theta, v, omega)``; the control applied in one time step
+``h`` is a constant acceleration pair ``(a, alpha)`` with ``|a| <= a_max`` and
+``|alpha| <= alpha_max``. Planners command a target velocity pair
+``(v_cmd, omega_cmd)`` (inside ``[v_min, v_max] x [-omega_max, omega_max]``)
+that the robot tracks at the largest admissible acceleration, so every rollout
+respects all five limits by construction. ``x, y, theta`` are integrated with
+classical RK4; ``v`` and ``omega`` are exact (piecewise linear).
+
+Arrays are batched: states (B, 5), commands (B, 2), rollouts (B, steps + 1, 5).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .scenario import SingleIntegrator, Unicycle
+
+__all__ = ["rk4_step", "rollout_commands", "accel_toward", "rollout_single_integrator", "STATE_DIM"]
+
+STATE_DIM = 5
+
+
+def rk4_step(S: np.ndarray, a: np.ndarray, alpha: np.ndarray, h: float) -> np.ndarray:
+    """One RK4 step of the unicycle with constant accelerations.
+
+    Parameters
+    ----------
+    S : (B, 5) states; a, alpha : (B,) accelerations; h : step in seconds.
+
+    Returns
+    -------
+    (B, 5) next states.
+    """
+    x, y, th, v, w = S[:, 0], S[:, 1], S[:, 2], S[:, 3], S[:, 4]
+    h2 = 0.5 * h
+    # v and omega are linear in time inside the step, so the stages are exact in them
+    v2, w2, v4, w4 = v + h2 * a, w + h2 * alpha, v + h * a, w + h * alpha
+    k1t = w
+    th2a = th + h2 * k1t
+    k2t = w2
+    th2b = th + h2 * k2t
+    k3t = w2
+    th4 = th + h * k3t
+    k4t = w4
+    c1, s1 = np.cos(th), np.sin(th)
+    c2, s2 = np.cos(th2a), np.sin(th2a)
+    c3, s3 = np.cos(th2b), np.sin(th2b)
+    c4, s4 = np.cos(th4), np.sin(th4)
+    out = np.empty_like(S)
+    out[:, 0] = x + h / 6.0 * (v * c1 + 2 * v2 * c2 + 2 * v2 * c3 + v4 * c4)
+    out[:, 1] = y + h / 6.0 * (v * s1 + 2 * v2 * s2 + 2 * v2 * s3 + v4 * s4)
+    out[:, 2] = th + h / 6.0 * (k1t + 2 * k2t + 2 * k3t + k4t)
+    out[:, 3] = v4
+    out[:, 4] = w4
+    return out
+
+
+def accel_toward(S: np.ndarray, cmd: np.ndarray, h: float, lim: Unicycle) -> tuple[np.ndarray, np.ndarray]:
+    """Accelerations that move (v, omega) toward ``cmd`` (B, 2) within one step."""
+    a = np.clip((cmd[:, 0] - S[:, 3]) / h, -lim.a_max, lim.a_max)
+    al = np.clip((cmd[:, 1] - S[:, 4]) / h, -lim.alpha_max, lim.alpha_max)
+    return a, al
+
+
+def rollout_commands(S0: np.ndarray, cmd: np.ndarray, steps: int, h: float, lim: Unicycle) -> np.ndarray:
+    """Roll out constant velocity commands with bounded acceleration.
+
+    Parameters
+    ----------
+    S0 : (5,) or (B, 5) start state(s).
+    cmd : (B, 2) target (v, omega); clipped to the velocity limits.
+    steps : number of steps of length ``h``.
+    lim : the robot's :class:`~stlplan.scenario.Unicycle` limits.
+
+    Returns
+    -------
+    (B, steps + 1, 5) states, the first being ``S0``.
+    """
+    cmd = np.asarray(cmd, float).reshape(-1, 2)
+    B = len(cmd)
+    S = np.broadcast_to(np.asarray(S0, float).reshape(-1, STATE_DIM), (B, STATE_DIM)).copy()
+    cmd = np.stack([np.clip(cmd[:, 0], lim.v_min, lim.v_max), np.clip(cmd[:, 1], -lim.omega_max, lim.omega_max)], 1)
+    out = np.empty((B, steps + 1, STATE_DIM))
+    out[:, 0] = S
+    for k in range(steps):
+        a, al = accel_toward(S, cmd, h, lim)
+        S = rk4_step(S, a, al, h)
+        # exact arithmetic may overshoot the bound by an ulp: keep the state admissible
+        S[:, 3] = np.clip(S[:, 3], lim.v_min, lim.v_max)
+        S[:, 4] = np.clip(S[:, 4], -lim.omega_max, lim.omega_max)
+        out[:, k + 1] = S
+    return out
+
+
+def rollout_single_integrator(P0: np.ndarray, vel: np.ndarray, steps: int, h: float,
+                              lim: SingleIntegrator) -> np.ndarray:
+    """Constant-velocity rollouts of a single integrator, velocity clipped to its norm ball.
+
+    P0 (2,) or (B, 2); vel (B, 2) -> (B, steps + 1, 2).
+    """
+    vel = np.asarray(vel, float).reshape(-1, 2)
+    if lim.norm == "inf":
+        vel = np.clip(vel, -lim.v_max, lim.v_max)
+    else:
+        n = np.hypot(vel[:, 0], vel[:, 1])
+        vel = vel * np.minimum(1.0, lim.v_max / np.maximum(n, 1e-300))[:, None]
+    P0 = np.broadcast_to(np.asarray(P0, float).reshape(-1, 2), vel.shape)
+    k = np.arange(steps + 1)[None, :, None] * h
+    return P0[:, None, :] + vel[:, None, :] * k

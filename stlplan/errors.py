@@ -1,0 +1,31 @@
+"""Typed errors of stlplan.
+
+Every error the library raises on purpose derives from :class:`StlplanError`;
+the command line turns them into one clear line and a non-zero exit.
+"""
+
+__all__ = ["StlplanError", "ScenarioError", "ResultError", "SpecError", "SolverError"]
+
+
+class StlplanError(Exception):
+    """Base class of every error stlplan raises on purpose."""
+
+
+class ScenarioError(StlplanError, ValueError):
+    """A scenario document is malformed or semantically invalid.
+
+    The message starts with the path of the bad field, e.g.
+    ``robots[2].size: must be > 0``.
+    """
+
+
+class ResultError(StlplanError, ValueError):
+    """A result document is malformed."""
+
+
+class SpecError(StlplanError, ValueError):
+    """An STL formula is malformed (parse error, unknown signal, bad interval)."""
+
+
+class SolverError(StlplanError, RuntimeError):
+    """A planner or an optimization solver failed."""

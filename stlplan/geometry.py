@@ -1,0 +1,354 @@
+"""Vectorized geometry: signed clearance of footprints, shortest-path lower bounds.
+
+Conventions
+-----------
+A ``box`` footprint of half-width ``s`` at ``p`` is ``{q : ||q - p||_inf <= s}``
+(the paper's B_s(p)); its clearance to a set O is ``dist_inf(p, O) - s``. A
+``disc`` footprint of radius ``r`` has clearance ``dist_2(p, O) - r``. Signed:
+negative inside (penetration depth in that norm, exact for boxes). Two robots'
+clearance is ``||p - q||_inf - s_i - s_j`` for two boxes, ``||p - q||_2 - r_i -
+r_j`` for two discs, and the Euclidean gap between disc and box for a mix.
+
+All functions take many positions at once, ``P`` shaped (N, 2), and return (N,).
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+
+from .scenario import BoxObstacle, CircleObstacle, PolygonObstacle, Scenario
+
+__all__ = [
+    "World",
+    "pair_clearance",
+    "box_signed_dist",
+    "circle_signed_dist",
+    "segments_signed_dist",
+    "shortest_path_length",
+    "footprint_polygon",
+    "obstacle_polygon",
+]
+
+
+# --------------------------------------------------------------------------- primitives
+def box_signed_dist(P: np.ndarray, lo: np.ndarray, hi: np.ndarray, norm: str) -> np.ndarray:
+    """Signed distance from points P (N,2) to boxes [lo, hi] (M,2) -> (N, M)."""
+    d = np.maximum(lo[None, :, :] - P[:, None, :], P[:, None, :] - hi[None, :, :])  # (N,M,2) per-axis
+    inside = np.max(d, axis=2)
+    if norm == "inf":
+        return inside
+    out = np.hypot(np.maximum(d[..., 0], 0.0), np.maximum(d[..., 1], 0.0))
+    return np.where(inside > 0, out, inside)
+
+
+def circle_signed_dist(P: np.ndarray, C: np.ndarray, R: np.ndarray, norm: str) -> np.ndarray:
+    """Signed distance from points (N,2) to discs (centers C (M,2), radii R (M,)) -> (N, M).
+
+    For ``norm='inf'`` outside a disc: the half-width d of the smallest square
+    around p that touches the disc (closed form), inside: Euclidean depth.
+    """
+    D = P[:, None, :] - C[None, :, :]
+    e = np.hypot(D[..., 0], D[..., 1]) - R[None, :]
+    if norm == "2":
+        return e
+    a = np.abs(D[..., 0])
+    b = np.abs(D[..., 1])
+    hi_ = np.maximum(a, b)
+    lo_ = np.minimum(a, b)
+    Rb = np.broadcast_to(R[None, :], a.shape)
+    d1 = hi_ - Rb  # square touches the disc with one face (valid when d1 >= lo_)
+    s = hi_ + lo_
+    disc = s * s - 2.0 * (hi_ * hi_ + lo_ * lo_ - Rb * Rb)
+    d2 = 0.5 * (s - np.sqrt(np.maximum(disc, 0.0)))  # touches with a corner
+    d = np.where(d1 >= lo_, d1, d2)
+    return np.where(e > 0, d, e)
+
+
+def segments_signed_dist(P: np.ndarray, A: np.ndarray, B: np.ndarray, norm: str) -> np.ndarray:
+    """Unsigned distance from points (N,2) to segments A->B (E,2) -> (N, E)."""
+    D = P[:, None, :] - A[None, :, :]  # (N,E,2)
+    Ev = (B - A)[None, :, :]
+    if norm == "2":
+        den = np.maximum(np.sum(Ev * Ev, axis=2), 1e-300)
+        t = np.clip(np.sum(D * Ev, axis=2) / den, 0.0, 1.0)
+        R = D - t[..., None] * Ev
+        return np.hypot(R[..., 0], R[..., 1])
+    dx, dy = D[..., 0], D[..., 1]
+    ex, ey = np.broadcast_to(Ev[..., 0], dx.shape), np.broadcast_to(Ev[..., 1], dy.shape)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cands = [np.zeros_like(dx), np.ones_like(dx), (dx - dy) / (ex - ey), (dx + dy) / (ex + ey),
+                 dx / ex, dy / ey]
+    best = np.full(dx.shape, np.inf)
+    for t in cands:
+        t = np.clip(np.nan_to_num(t, nan=0.0, posinf=1.0, neginf=0.0), 0.0, 1.0)
+        best = np.minimum(best, np.maximum(np.abs(dx - t * ex), np.abs(dy - t * ey)))
+    return best
+
+
+def pair_clearance(P, Q, shape_i: str, s_i: float, shape_j: str, s_j: float) -> np.ndarray:
+    """Clearance between two robots' footprints at positions P, Q (N,2) -> (N,)."""
+    D = np.asarray(P, float) - np.asarray(Q, float)
+    if shape_i == "box" and shape_j == "box":
+        return np.max(np.abs(D), axis=-1) - s_i - s_j
+    if shape_i == "disc" and shape_j == "disc":
+        return np.hypot(D[..., 0], D[..., 1]) - s_i - s_j
+    s_box, r = (s_i, s_j) if shape_i == "box" else (s_j, s_i)
+    g = np.abs(D) - s_box
+    out = np.hypot(np.maximum(g[..., 0], 0.0), np.maximum(g[..., 1], 0.0))
+    return np.where(np.max(g, axis=-1) > 0, out, np.max(g, axis=-1)) - r
+
+
+# --------------------------------------------------------------------------- world
+class World:
+    """Obstacle arrays of a scenario, packed for vectorized clearance queries.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    """
+
+    def __init__(self, scenario: Scenario):
+        self.scenario = scenario
+        self.bounds = np.asarray(scenario.bounds, dtype=float)
+        boxes = [o for o in scenario.obstacles if isinstance(o, BoxObstacle)]
+        circles = [o for o in scenario.obstacles if isinstance(o, CircleObstacle)]
+        polys = [o for o in scenario.obstacles if isinstance(o, PolygonObstacle)]
+        self.box_lo = np.array([b.lo for b in boxes]).reshape(-1, 2)
+        self.box_hi = np.array([b.hi for b in boxes]).reshape(-1, 2)
+        self.circ_c = np.array([c.center for c in circles], dtype=float).reshape(-1, 2)
+        self.circ_r = np.array([c.radius for c in circles], dtype=float)
+        self.polys = polys
+        if polys:
+            import shapely
+
+            self._shp = [shapely.Polygon(p.vertices()) for p in polys]
+            for g in self._shp:
+                shapely.prepare(g)
+            A, B, owner = [], [], []
+            for k, p in enumerate(polys):
+                v = p.vertices()
+                A.append(v)
+                B.append(np.roll(v, -1, axis=0))
+                owner.append(np.full(len(v), k))
+            self.poly_a = np.concatenate(A)
+            self.poly_b = np.concatenate(B)
+            self.poly_owner = np.concatenate(owner)
+        self.dynamic = scenario.dynamic_obstacles
+
+    @property
+    def n_static(self) -> int:
+        return len(self.box_lo) + len(self.circ_r) + len(self.polys)
+
+    def bounds_clearance(self, P, shape: str, size: float) -> np.ndarray:
+        """How far the footprint stays inside the bounds (negative when it leaves): (N,)."""
+        P = np.asarray(P, float)
+        b = self.bounds
+        m = np.minimum(np.minimum(P[:, 0] - b[0], b[2] - P[:, 0]), np.minimum(P[:, 1] - b[1], b[3] - P[:, 1]))
+        return m - size
+
+    def obstacle_distances(self, P, shape: str) -> np.ndarray:
+        """Signed distance of points to every static obstacle -> (N, n_static)."""
+        P = np.asarray(P, float).reshape(-1, 2)
+        norm = "inf" if shape == "box" else "2"
+        cols = []
+        if len(self.box_lo):
+            cols.append(box_signed_dist(P, self.box_lo, self.box_hi, norm))
+        if len(self.circ_r):
+            cols.append(circle_signed_dist(P, self.circ_c, self.circ_r, norm))
+        if self.polys:
+            import shapely
+
+            d = segments_signed_dist(P, self.poly_a, self.poly_b, norm)
+            per = np.full((len(P), len(self.polys)), np.inf)
+            for k in range(len(self.polys)):
+                dk = d[:, self.poly_owner == k].min(axis=1)
+                inside = shapely.contains_xy(self._shp[k], P[:, 0], P[:, 1])
+                per[:, k] = np.where(inside, -dk, dk)
+            cols.append(per)
+        if not cols:
+            return np.empty((len(P), 0))
+        return np.concatenate(cols, axis=1)
+
+    def static_clearance(self, P, shape: str, size: float) -> np.ndarray:
+        """Footprint clearance to the nearest static obstacle (inf when none): (N,)."""
+        D = self.obstacle_distances(P, shape)
+        if D.shape[1] == 0:
+            return np.full(len(D), np.inf)
+        return D.min(axis=1) - size
+
+    def dynamic_clearance(self, P, t, shape: str, size: float) -> np.ndarray:
+        """Footprint clearance to moving obstacles, positions P (N,2) at times t (N,)."""
+        P = np.asarray(P, float).reshape(-1, 2)
+        out = np.full(len(P), np.inf)
+        if not self.dynamic:
+            return out
+        norm = "inf" if shape == "box" else "2"
+        for ob in self.dynamic:
+            Q = P - ob.position(np.asarray(t, float))
+            s = ob.shape
+            if isinstance(s, CircleObstacle):
+                d = circle_signed_dist(Q, np.zeros((1, 2)), np.array([s.radius]), norm)[:, 0]
+            elif isinstance(s, BoxObstacle):
+                d = box_signed_dist(Q, s.lo[None], s.hi[None], norm)[:, 0]
+            else:
+                import shapely
+
+                v = s.vertices()
+                d = segments_signed_dist(Q, v, np.roll(v, -1, axis=0), norm).min(axis=1)
+                d = np.where(shapely.contains_xy(shapely.Polygon(v), Q[:, 0], Q[:, 1]), -d, d)
+            out = np.minimum(out, d - size)
+        return out
+
+    def clearance(self, P, shape: str, size: float, t=None) -> np.ndarray:
+        """Min of bounds, static and (when ``t`` is given) dynamic clearance: (N,)."""
+        c = np.minimum(self.bounds_clearance(P, shape, size), self.static_clearance(P, shape, size))
+        if t is not None and self.dynamic:
+            c = np.minimum(c, self.dynamic_clearance(P, t, shape, size))
+        return c
+
+
+# --------------------------------------------------------------------------- shapely helpers
+def obstacle_polygon(o, resolution: int = 32):
+    """A shapely polygon for a static obstacle (circles as fine polygons)."""
+    import shapely
+
+    if isinstance(o, BoxObstacle):
+        (x0, y0), (x1, y1) = o.lo, o.hi
+        return shapely.box(x0, y0, x1, y1)
+    if isinstance(o, CircleObstacle):
+        return shapely.Point(o.center).buffer(o.radius, quad_segs=max(1, resolution // 4))
+    return shapely.Polygon(o.vertices())
+
+
+def footprint_polygon(p, shape: str, size: float, resolution: int = 32):
+    import shapely
+
+    if shape == "box":
+        return shapely.box(p[0] - size, p[1] - size, p[0] + size, p[1] + size)
+    return shapely.Point(p[0], p[1]).buffer(size, quad_segs=max(1, resolution // 4))
+
+
+# --------------------------------------------------------------------------- lower bound
+def _inflated_union(scenario: Scenario, shape: str, size: float):
+    """Configuration-space obstacles that are *subsets* of the true ones.
+
+    Boxes with a box footprint grow exactly by ``size``; everything else is
+    grown by a disc of radius ``size`` (inside the square Minkowski sum) and
+    drawn as an inscribed polygon, so paths around the union are never longer
+    than true collision-free paths: the result is a valid lower bound.
+    """
+    import shapely
+
+    geoms = []
+    for o in scenario.obstacles:
+        if isinstance(o, BoxObstacle) and shape == "box":
+            (x0, y0), (x1, y1) = o.lo - size, o.hi + size
+            geoms.append(shapely.box(x0, y0, x1, y1))
+        elif isinstance(o, CircleObstacle):
+            geoms.append(shapely.Point(o.center).buffer(o.radius + size, quad_segs=4))
+        else:
+            geoms.append(obstacle_polygon(o).buffer(size, quad_segs=2))
+    if not geoms:
+        return None
+    return shapely.unary_union(geoms)
+
+
+class _VisGraph:
+    def __init__(self, scenario: Scenario, shape: str, size: float):
+        import shapely
+
+        self.union = _inflated_union(scenario, shape, size)
+        verts = []
+        if self.union is not None and not self.union.is_empty:
+            polys = getattr(self.union, "geoms", [self.union])
+            for poly in polys:
+                for ring in [poly.exterior]:  # holes cannot be on a shortest path between outside points
+                    c = np.asarray(ring.coords)[:-1]
+                    if not ring.is_ccw:
+                        c = c[::-1]
+                    prev, nxt = np.roll(c, 1, axis=0), np.roll(c, -1, axis=0)
+                    cross = (c[:, 0] - prev[:, 0]) * (nxt[:, 1] - c[:, 1]) - (c[:, 1] - prev[:, 1]) * (nxt[:, 0] - c[:, 0])
+                    verts.append(c[cross > 1e-12])  # convex corners only
+        self.V = np.concatenate(verts) if verts else np.empty((0, 2))
+        b = np.asarray(scenario.bounds, float)
+        inside = (self.V[:, 0] > b[0] + size) & (self.V[:, 0] < b[2] - size) & \
+                 (self.V[:, 1] > b[1] + size) & (self.V[:, 1] < b[3] - size)
+        self.V = self.V[inside]
+        self.shrunk = None
+        if self.union is not None and not self.union.is_empty:
+            self.shrunk = self.union.buffer(-1e-7)
+            self.tree = shapely.STRtree(list(getattr(self.shrunk, "geoms", [self.shrunk])))
+        n = len(self.V)
+        self.W = self._edges(self.V, self.V, symmetric=True) if n else np.zeros((0, 0))
+
+    def _visible(self, A, B):
+        import shapely
+
+        if self.shrunk is None:
+            return np.ones(len(A), bool)
+        lines = shapely.linestrings(np.stack([A, B], axis=1))
+        hit = self.tree.query(lines, predicate="intersects")
+        vis = np.ones(len(A), bool)
+        vis[np.unique(hit[0])] = False
+        return vis
+
+    def _edges(self, A, B, symmetric=False):
+        n, m = len(A), len(B)
+        if symmetric:
+            I, J = np.triu_indices(n, k=1)
+        else:
+            I, J = np.meshgrid(np.arange(n), np.arange(m), indexing="ij")
+            I, J = I.ravel(), J.ravel()
+        W = np.full((n, m), np.inf)
+        if len(I):
+            vis = self._visible(A[I], B[J])
+            d = np.hypot(*(A[I] - B[J]).T)
+            W[I[vis], J[vis]] = d[vis]
+            if symmetric:
+                W[J[vis], I[vis]] = d[vis]
+        return W
+
+    def shortest(self, s, g) -> float:
+        from scipy.sparse.csgraph import dijkstra
+
+        s, g = np.asarray(s, float), np.asarray(g, float)
+        if self._visible(s[None], g[None])[0]:
+            return float(np.hypot(*(g - s)))
+        n = len(self.V)
+        if n == 0:
+            return float(np.hypot(*(g - s)))
+        ws = self._edges(s[None], self.V)[0]
+        wg = self._edges(g[None], self.V)[0]
+        M = np.full((n + 2, n + 2), np.inf)
+        M[:n, :n] = self.W
+        M[n, :n] = ws
+        M[:n, n] = ws
+        M[n + 1, :n] = wg
+        M[:n, n + 1] = wg
+        M[~np.isfinite(M)] = 0.0  # csgraph: 0 = no edge
+        d = dijkstra(M, directed=False, indices=n)[n + 1]
+        return float(d) if np.isfinite(d) else float(np.hypot(*(g - s)))
+
+
+_VG_CACHE: dict = {}
+
+
+def shortest_path_length(scenario: Scenario, start, goal, shape: str = "box", size: float = 0.2) -> float:
+    """Length of the shortest path from ``start`` to ``goal`` around the obstacles.
+
+    Obstacles are inflated by the footprint (see :func:`_inflated_union`) and
+    the path is found on the visibility graph of their convex corners, so the
+    value is a lower bound on any collision-free path of that footprint. It
+    ignores dynamics, other robots and the goal radius (subtract
+    ``goal_radius`` yourself where reaching the region suffices).
+    """
+    key = (id(scenario), shape, round(float(size), 9))
+    vg = _VG_CACHE.get(key)
+    if vg is None or vg[0] is not scenario:
+        if len(_VG_CACHE) > 64:
+            _VG_CACHE.clear()
+        vg = (scenario, _VisGraph(scenario, shape, size))
+        _VG_CACHE[key] = vg
+    return vg[1].shortest(start, goal)

@@ -1,0 +1,643 @@
+"""The scenario format ``stlplan.scenario/1``: typed model, loader, writer, checks.
+
+A :class:`Scenario` holds the world (bounds, static and moving obstacles), the
+robots (footprint, dynamics, start, goal) and the problem settings (time step,
+horizon, goal radius, robustness margin ``epsilon``, optional STL ``spec``).
+Every planner, the verifier, the plots and the benchmark read it.
+
+Loading validates field by field; an error names the path of the bad field,
+e.g. ``robots[2].size: must be > 0``. :func:`check_semantics` adds the checks
+that need geometry (start inside an obstacle, overlapping starts, horizon too
+short for the trip).
+
+Examples
+--------
+>>> from stlplan.scenario import load_scenario, indoor_lab
+>>> sc = indoor_lab()
+>>> [r.name for r in sc.robots]
+['r0', 'r1', 'r2']
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, Iterable
+
+import numpy as np
+
+from .errors import ScenarioError
+
+__all__ = [
+    "FORMAT",
+    "Unicycle",
+    "SingleIntegrator",
+    "Robot",
+    "BoxObstacle",
+    "CircleObstacle",
+    "PolygonObstacle",
+    "DynamicObstacle",
+    "Scenario",
+    "scenario_from_dict",
+    "scenario_to_dict",
+    "load_scenario",
+    "save_scenario",
+    "parse_scenario_text",
+    "check_semantics",
+    "indoor_lab",
+    "SCENARIO_SCHEMA",
+]
+
+FORMAT = "stlplan.scenario/1"
+
+
+# --------------------------------------------------------------------------- dynamics
+@dataclass(frozen=True)
+class Unicycle:
+    """Unicycle limits (paper defaults): state (x, y, theta, v, omega).
+
+    ``v`` in [v_min, v_max], ``|omega| <= omega_max``, ``|dv/dt| <= a_max``,
+    ``|domega/dt| <= alpha_max``.
+    """
+
+    v_min: float = 0.0
+    v_max: float = 1.0
+    a_max: float = 0.5
+    omega_max: float = 0.6981
+    alpha_max: float = 2.0472
+    model: str = field(default="unicycle", init=False)
+
+    def to_dict(self) -> dict:
+        return {"model": "unicycle", "v_min": self.v_min, "v_max": self.v_max, "a_max": self.a_max,
+                "omega_max": self.omega_max, "alpha_max": self.alpha_max}
+
+
+@dataclass(frozen=True)
+class SingleIntegrator:
+    """Single integrator p' = u with ``||u|| <= v_max`` in the 2-norm or the inf-norm."""
+
+    v_max: float = 1.0
+    norm: str = "2"
+    model: str = field(default="single_integrator", init=False)
+
+    def to_dict(self) -> dict:
+        return {"model": "single_integrator", "v_max": self.v_max, "norm": self.norm}
+
+
+Dynamics = Unicycle | SingleIntegrator
+
+
+# --------------------------------------------------------------------------- world
+@dataclass(frozen=True)
+class BoxObstacle:
+    """Axis-aligned box; ``size`` is the full (width, height)."""
+
+    center: tuple[float, float]
+    size: tuple[float, float]
+    type: str = field(default="box", init=False)
+
+    @property
+    def lo(self) -> np.ndarray:
+        return np.asarray(self.center) - 0.5 * np.asarray(self.size)
+
+    @property
+    def hi(self) -> np.ndarray:
+        return np.asarray(self.center) + 0.5 * np.asarray(self.size)
+
+    def vertices(self) -> np.ndarray:
+        (x0, y0), (x1, y1) = self.lo, self.hi
+        return np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], dtype=float)
+
+    def to_dict(self) -> dict:
+        return {"type": "box", "center": list(self.center), "size": list(self.size)}
+
+
+@dataclass(frozen=True)
+class CircleObstacle:
+    center: tuple[float, float]
+    radius: float
+    type: str = field(default="circle", init=False)
+
+    def to_dict(self) -> dict:
+        return {"type": "circle", "center": list(self.center), "radius": self.radius}
+
+
+@dataclass(frozen=True)
+class PolygonObstacle:
+    """Simple polygon (convex or not), vertices in order."""
+
+    vertices_: tuple[tuple[float, float], ...]
+    type: str = field(default="polygon", init=False)
+
+    def vertices(self) -> np.ndarray:
+        return np.asarray(self.vertices_, dtype=float)
+
+    def to_dict(self) -> dict:
+        return {"type": "polygon", "vertices": [list(v) for v in self.vertices_]}
+
+
+Obstacle = BoxObstacle | CircleObstacle | PolygonObstacle
+
+
+@dataclass(frozen=True)
+class DynamicObstacle:
+    """A shape moving piecewise-linearly through timed waypoints.
+
+    ``shape`` is a :class:`CircleObstacle`, :class:`BoxObstacle` or
+    :class:`PolygonObstacle` expressed relative to the reference point (its
+    center is (0, 0) for circles and boxes; polygon vertices are offsets).
+    Before the first waypoint it rests there, after the last likewise.
+    """
+
+    shape: Obstacle
+    times: tuple[float, ...]
+    points: tuple[tuple[float, float], ...]
+
+    def position(self, t) -> np.ndarray:
+        """Reference point at times ``t`` (scalar or (n,)) -> (2,) or (n, 2)."""
+        t = np.asarray(t, dtype=float)
+        pts = np.asarray(self.points, dtype=float)
+        ts = np.asarray(self.times, dtype=float)
+        x = np.interp(t, ts, pts[:, 0])
+        y = np.interp(t, ts, pts[:, 1])
+        return np.stack([x, y], axis=-1)
+
+    def at(self, t: float) -> Obstacle:
+        """The static obstacle occupied at time ``t``."""
+        c = self.position(t)
+        s = self.shape
+        if isinstance(s, CircleObstacle):
+            return CircleObstacle((float(c[0]), float(c[1])), s.radius)
+        if isinstance(s, BoxObstacle):
+            return BoxObstacle((float(c[0]), float(c[1])), s.size)
+        return PolygonObstacle(tuple((float(v[0] + c[0]), float(v[1] + c[1])) for v in s.vertices()))
+
+    def to_dict(self) -> dict:
+        d = {k: v for k, v in self.shape.to_dict().items() if k != "center"}
+        d["waypoints"] = [[t, list(p)] for t, p in zip(self.times, self.points)]
+        return d
+
+
+# --------------------------------------------------------------------------- robots
+@dataclass(frozen=True)
+class Robot:
+    """One robot: footprint ``shape`` ('box' half-width or 'disc' radius ``size``)."""
+
+    name: str
+    start: tuple[float, float, float]
+    goal: tuple[float, float]
+    shape: str = "box"
+    size: float = 0.2
+    start_time: float = 0.0
+    dynamics: Dynamics = field(default_factory=Unicycle)
+
+    @property
+    def start_xy(self) -> np.ndarray:
+        return np.asarray(self.start[:2], dtype=float)
+
+    @property
+    def goal_xy(self) -> np.ndarray:
+        return np.asarray(self.goal, dtype=float)
+
+    @property
+    def v_max(self) -> float:
+        return self.dynamics.v_max
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "start": list(self.start), "goal": list(self.goal),
+                "shape": self.shape, "size": self.size, "start_time": self.start_time,
+                "dynamics": self.dynamics.to_dict()}
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A whole planning problem in ``stlplan.scenario/1``."""
+
+    name: str
+    bounds: tuple[float, float, float, float]
+    robots: tuple[Robot, ...]
+    obstacles: tuple[Obstacle, ...] = ()
+    dynamic_obstacles: tuple[DynamicObstacle, ...] = ()
+    dt: float = 0.1
+    horizon: float = 60.0
+    goal_radius: float = 0.3
+    epsilon: float = 0.0
+    spec: str | None = None
+    meta: dict = field(default_factory=dict, compare=False, hash=False)
+
+    def robot(self, name: str) -> Robot:
+        for r in self.robots:
+            if r.name == name:
+                return r
+        raise KeyError(name)
+
+    def robot_index(self, name: str) -> int:
+        for i, r in enumerate(self.robots):
+            if r.name == name:
+                return i
+        raise KeyError(name)
+
+    def with_robots(self, robots: Iterable[Robot]) -> "Scenario":
+        """A copy with another list of robots (e.g. one robot alone)."""
+        return replace(self, robots=tuple(robots))
+
+    @property
+    def n_robots(self) -> int:
+        return len(self.robots)
+
+    def to_dict(self) -> dict:
+        return scenario_to_dict(self)
+
+
+# --------------------------------------------------------------------------- parsing helpers
+def _err(path: str, msg: str) -> ScenarioError:
+    return ScenarioError(f"{path}: {msg}")
+
+
+def _num(d: Any, path: str, *, positive=False, nonneg=False, default=None, required=True) -> float:
+    if d is None:
+        if default is not None or not required:
+            return default
+        raise _err(path, "is required")
+    if isinstance(d, bool) or not isinstance(d, (int, float)):
+        raise _err(path, f"must be a number, got {type(d).__name__}")
+    v = float(d)
+    if not math.isfinite(v):
+        raise _err(path, "must be finite")
+    if positive and not v > 0:
+        raise _err(path, "must be > 0")
+    if nonneg and not v >= 0:
+        raise _err(path, "must be >= 0")
+    return v
+
+
+def _vec(d: Any, path: str, n: int | tuple[int, ...]) -> tuple[float, ...]:
+    ns = (n,) if isinstance(n, int) else n
+    if not isinstance(d, (list, tuple)):
+        raise _err(path, f"must be a list of {' or '.join(map(str, ns))} numbers")
+    if len(d) not in ns:
+        raise _err(path, f"must have {' or '.join(map(str, ns))} entries, got {len(d)}")
+    return tuple(_num(v, f"{path}[{i}]") for i, v in enumerate(d))
+
+
+def _obj(d: Any, path: str) -> dict:
+    if not isinstance(d, dict):
+        raise _err(path, f"must be an object, got {type(d).__name__}")
+    return d
+
+
+def _list(d: Any, path: str) -> list:
+    if d is None:
+        return []
+    if not isinstance(d, list):
+        raise _err(path, f"must be a list, got {type(d).__name__}")
+    return d
+
+
+def _check_keys(d: dict, allowed: set, path: str) -> None:
+    for k in d:
+        if k not in allowed:
+            raise _err(f"{path}.{k}" if path else str(k), f"unknown field (allowed: {', '.join(sorted(allowed))})")
+
+
+def _parse_shape(d: dict, path: str, *, moving: bool) -> Obstacle:
+    typ = d.get("type")
+    if typ not in ("box", "circle", "polygon"):
+        raise _err(f"{path}.type", f"must be 'box', 'circle' or 'polygon', got {typ!r}")
+    extra = {"waypoints"} if moving else set()
+    if typ == "box":
+        _check_keys(d, {"type", "center", "size"} | extra, path)
+        center = (0.0, 0.0) if moving and "center" not in d else _vec(d.get("center"), f"{path}.center", 2)
+        size = _vec(d.get("size"), f"{path}.size", 2)
+        for i, s in enumerate(size):
+            if not s > 0:
+                raise _err(f"{path}.size[{i}]", "must be > 0")
+        return BoxObstacle(center, size)
+    if typ == "circle":
+        _check_keys(d, {"type", "center", "radius"} | extra, path)
+        center = (0.0, 0.0) if moving and "center" not in d else _vec(d.get("center"), f"{path}.center", 2)
+        return CircleObstacle(center, _num(d.get("radius"), f"{path}.radius", positive=True))
+    _check_keys(d, {"type", "vertices"} | extra, path)
+    verts = _list(d.get("vertices"), f"{path}.vertices")
+    if len(verts) < 3:
+        raise _err(f"{path}.vertices", "must have at least 3 vertices")
+    vs = tuple(_vec(v, f"{path}.vertices[{i}]", 2) for i, v in enumerate(verts))
+    import shapely
+
+    poly = shapely.Polygon(vs)
+    if not poly.is_valid or poly.area <= 0:
+        raise _err(f"{path}.vertices", "must form a simple polygon with positive area")
+    return PolygonObstacle(vs)
+
+
+def _parse_dynamics(d: Any, path: str) -> Dynamics:
+    if d is None:
+        return Unicycle()
+    d = _obj(d, path)
+    model = d.get("model", "unicycle")
+    if model == "unicycle":
+        _check_keys(d, {"model", "v_min", "v_max", "a_max", "omega_max", "alpha_max"}, path)
+        u = Unicycle()
+        vals = {}
+        for k in ("v_min", "v_max", "a_max", "omega_max", "alpha_max"):
+            vals[k] = _num(d.get(k), f"{path}.{k}", default=getattr(u, k), nonneg=(k == "v_min"),
+                           positive=(k != "v_min"))
+        if vals["v_min"] > vals["v_max"]:
+            raise _err(f"{path}.v_min", "must be <= v_max")
+        return Unicycle(**vals)
+    if model == "single_integrator":
+        _check_keys(d, {"model", "v_max", "norm"}, path)
+        norm = str(d.get("norm", "2"))
+        if norm not in ("2", "inf"):
+            raise _err(f"{path}.norm", f"must be '2' or 'inf', got {d.get('norm')!r}")
+        return SingleIntegrator(_num(d.get("v_max"), f"{path}.v_max", default=1.0, positive=True), norm)
+    raise _err(f"{path}.model", f"must be 'unicycle' or 'single_integrator', got {model!r}")
+
+
+_TOP_KEYS = {"format", "name", "bounds", "obstacles", "dynamic_obstacles", "robots", "dt", "horizon",
+             "goal_radius", "epsilon", "spec", "meta"}
+
+
+def scenario_from_dict(doc: Any, *, semantic: bool = True) -> Scenario:
+    """Build a :class:`Scenario` from a parsed JSON/YAML document.
+
+    Raises
+    ------
+    ScenarioError
+        The first problem found, prefixed with the path of the field.
+    """
+    doc = _obj(doc, "scenario")
+    fmt = doc.get("format")
+    if fmt != FORMAT:
+        raise _err("format", f"must be {FORMAT!r}, got {fmt!r}")
+    _check_keys(doc, _TOP_KEYS, "")
+    name = doc.get("name", "unnamed")
+    if not isinstance(name, str) or not name:
+        raise _err("name", "must be a non-empty string")
+    b = _vec(doc.get("bounds"), "bounds", 4)
+    if not (b[0] < b[2]):
+        raise _err("bounds", "xmin must be < xmax")
+    if not (b[1] < b[3]):
+        raise _err("bounds", "ymin must be < ymax")
+    obstacles = tuple(_parse_shape(_obj(o, f"obstacles[{i}]"), f"obstacles[{i}]", moving=False)
+                      for i, o in enumerate(_list(doc.get("obstacles"), "obstacles")))
+    dyn = []
+    for i, o in enumerate(_list(doc.get("dynamic_obstacles"), "dynamic_obstacles")):
+        p = f"dynamic_obstacles[{i}]"
+        o = _obj(o, p)
+        shape = _parse_shape(o, p, moving=True)
+        wps = _list(o.get("waypoints"), f"{p}.waypoints")
+        if not wps:
+            raise _err(f"{p}.waypoints", "must have at least one waypoint")
+        times, pts = [], []
+        for j, w in enumerate(wps):
+            wp = f"{p}.waypoints[{j}]"
+            if not isinstance(w, (list, tuple)) or len(w) != 2:
+                raise _err(wp, "must be [t, [x, y]]")
+            t = _num(w[0], f"{wp}[0]")
+            if times and not t > times[-1]:
+                raise _err(f"{wp}[0]", "waypoint times must increase")
+            times.append(t)
+            pts.append(_vec(w[1], f"{wp}[1]", 2))
+        if isinstance(shape, (CircleObstacle, BoxObstacle)) and shape.center != (0.0, 0.0):
+            # a center given on a moving shape is an offset from the waypoints
+            pts = [(x + shape.center[0], y + shape.center[1]) for x, y in pts]
+            shape = replace(shape, center=(0.0, 0.0))
+        dyn.append(DynamicObstacle(shape, tuple(times), tuple(pts)))
+    robots_raw = _list(doc.get("robots"), "robots")
+    if not robots_raw:
+        raise _err("robots", "must list at least one robot")
+    robots = []
+    for i, r in enumerate(robots_raw):
+        p = f"robots[{i}]"
+        r = _obj(r, p)
+        _check_keys(r, {"name", "start", "goal", "shape", "size", "start_time", "dynamics"}, p)
+        rname = r.get("name", f"r{i}")
+        if not isinstance(rname, str) or not rname or not rname.replace("_", "a").isalnum() \
+                or rname[0].isdigit():
+            raise _err(f"{p}.name", f"must be an identifier (letters, digits, '_'), got {rname!r}")
+        start = _vec(r.get("start"), f"{p}.start", (2, 3))
+        if len(start) == 2:
+            start = (start[0], start[1], 0.0)
+        goal = _vec(r.get("goal"), f"{p}.goal", 2)
+        shape = r.get("shape", "box")
+        if shape not in ("box", "disc"):
+            raise _err(f"{p}.shape", f"must be 'box' or 'disc', got {shape!r}")
+        size = _num(r.get("size"), f"{p}.size", default=0.2, positive=True)
+        st = _num(r.get("start_time"), f"{p}.start_time", default=0.0, nonneg=True)
+        dynamics = _parse_dynamics(r.get("dynamics"), f"{p}.dynamics")
+        robots.append(Robot(rname, start, goal, shape, size, st, dynamics))
+    seen = {}
+    for i, r in enumerate(robots):
+        if r.name in seen:
+            raise _err(f"robots[{i}].name", f"duplicate robot name {r.name!r} (also robots[{seen[r.name]}])")
+        seen[r.name] = i
+    dt = _num(doc.get("dt"), "dt", default=0.1, positive=True)
+    horizon = _num(doc.get("horizon"), "horizon", default=60.0, positive=True)
+    if dt > horizon:
+        raise _err("dt", "must be <= horizon")
+    goal_radius = _num(doc.get("goal_radius"), "goal_radius", default=0.3, positive=True)
+    epsilon = _num(doc.get("epsilon"), "epsilon", default=0.0, nonneg=True)
+    spec = doc.get("spec")
+    if spec is not None:
+        if not isinstance(spec, str):
+            raise _err("spec", "must be a string in the STL grammar or null")
+        if not spec.strip():
+            spec = None
+    meta = doc.get("meta") or {}
+    if not isinstance(meta, dict):
+        raise _err("meta", "must be an object")
+    sc = Scenario(name, b, tuple(robots), obstacles, tuple(dyn), dt, horizon, goal_radius, epsilon, spec, meta)
+    if spec is not None:
+        _check_spec(sc)
+    if semantic:
+        check_semantics(sc)
+    return sc
+
+
+def _check_spec(sc: Scenario) -> None:
+    from .errors import SpecError
+    from .stl.parser import parse
+    from .stl.formula import robots as formula_robots
+
+    try:
+        f = parse(sc.spec)
+    except SpecError as e:
+        raise _err("spec", str(e).removeprefix("spec: ")) from None
+    names = {r.name for r in sc.robots}
+    for rn in sorted(formula_robots(f)):
+        if rn not in names:
+            raise _err("spec", f"names unknown robot {rn!r}")
+
+
+def check_semantics(sc: Scenario) -> None:
+    """Checks that need geometry; raises :class:`ScenarioError` naming the field.
+
+    - start and goal footprints inside ``bounds`` and clear of static obstacles
+      (by ``epsilon``); the start is also checked against moving obstacles at
+      the robot's ``start_time``;
+    - no two start footprints overlap (with ``2 epsilon``); no two goals
+      either, since robots rest at their goals;
+    - the horizon allows the straight-line trip at ``v_max``.
+    """
+    from .geometry import World
+
+    world = World(sc)
+    for i, r in enumerate(sc.robots):
+        for what, pt in (("start", r.start_xy), ("goal", r.goal_xy)):
+            cb = world.bounds_clearance(pt[None], r.shape, r.size)[0]
+            if cb < 0:
+                raise _err(f"robots[{i}].{what}", f"footprint leaves the bounds by {-cb:.3g} m")
+            co = world.static_clearance(pt[None], r.shape, r.size)[0]
+            if co <= sc.epsilon:
+                raise _err(f"robots[{i}].{what}", "footprint is inside or touching an obstacle"
+                           f" (clearance {co:.3g} m, needs > epsilon = {sc.epsilon:g})")
+        if sc.dynamic_obstacles:
+            cd = world.dynamic_clearance(r.start_xy[None], np.array([r.start_time]), r.shape, r.size)[0]
+            if cd <= sc.epsilon:
+                raise _err(f"robots[{i}].start", "footprint is hit by a moving obstacle at its start_time")
+        trip = float(np.linalg.norm(r.goal_xy - r.start_xy))
+        need = trip / r.v_max
+        if r.start_time + need > sc.horizon:
+            raise _err("horizon", f"too short for {r.name}: the straight-line trip of {trip:.3g} m at "
+                       f"v_max = {r.v_max:g} takes {need:.3g} s after start_time {r.start_time:g}")
+    from .geometry import pair_clearance
+
+    n = len(sc.robots)
+    if n > 1:
+        for what in ("start", "goal"):
+            pts = np.array([r.start_xy if what == "start" else r.goal_xy for r in sc.robots])
+            for i in range(n):
+                ri = sc.robots[i]
+                for j in range(i + 1, n):
+                    rj = sc.robots[j]
+                    c = pair_clearance(pts[i][None], pts[j][None], ri.shape, ri.size, rj.shape, rj.size)[0]
+                    if c <= 2 * sc.epsilon:
+                        raise _err(f"robots[{j}].{what}", f"footprint overlaps robots[{i}] ({ri.name})'s {what}")
+
+
+# --------------------------------------------------------------------------- writing
+def scenario_to_dict(sc: Scenario) -> dict:
+    d = {
+        "format": FORMAT,
+        "name": sc.name,
+        "bounds": list(sc.bounds),
+        "obstacles": [o.to_dict() for o in sc.obstacles],
+        "dynamic_obstacles": [o.to_dict() for o in sc.dynamic_obstacles],
+        "robots": [r.to_dict() for r in sc.robots],
+        "dt": sc.dt,
+        "horizon": sc.horizon,
+        "goal_radius": sc.goal_radius,
+        "epsilon": sc.epsilon,
+        "spec": sc.spec,
+    }
+    if sc.meta:
+        d["meta"] = sc.meta
+    return d
+
+
+def parse_scenario_text(text: str, *, suffix: str = ".json", semantic: bool = True) -> Scenario:
+    """Parse JSON (or YAML when ``suffix`` is .yaml/.yml) text into a Scenario."""
+    try:
+        if suffix.lower() in (".yaml", ".yml"):
+            import yaml
+
+            doc = yaml.safe_load(text)
+        else:
+            doc = json.loads(text)
+    except Exception as e:  # malformed text of any kind
+        msg = str(e).splitlines()[0] if str(e) else type(e).__name__
+        raise ScenarioError(f"scenario: not valid {'YAML' if suffix.lower() in ('.yaml', '.yml') else 'JSON'}: {msg}") from None
+    return scenario_from_dict(doc, semantic=semantic)
+
+
+def load_scenario(path: str | Path, *, semantic: bool = True) -> Scenario:
+    """Load a scenario from a ``.json``, ``.yaml`` or ``.yml`` file."""
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except OSError as e:
+        raise ScenarioError(f"{p}: cannot read: {e.strerror or e}") from None
+    except UnicodeDecodeError:
+        raise ScenarioError(f"{p}: not a text file") from None
+    return parse_scenario_text(text, suffix=p.suffix, semantic=semantic)
+
+
+def save_scenario(sc: Scenario, path: str | Path) -> None:
+    """Write a scenario as JSON (atomically: nothing is written half)."""
+    from .io import write_json_atomic
+
+    write_json_atomic(path, scenario_to_dict(sc))
+
+
+# --------------------------------------------------------------------------- the paper's indoor lab
+def indoor_lab() -> Scenario:
+    """The paper's indoor lab (section VI-A): 6.5 m x 5.5 m, six 0.2 m obstacles, 3 robots.
+
+    Starts, goals and bounds are the published ones. The two Create 3 robots
+    (radius 0.17 m) are boxes of half-width 0.17 m, the Rover (0.19 m x 0.17 m)
+    a box of half-width 0.10 m. The paper does not publish where the six
+    obstacles stand; ``stlplan/data/indoor_lab.json`` places them between the
+    published start-goal lines so that the robots must weave around them.
+    """
+    from importlib.resources import files
+
+    return parse_scenario_text(files("stlplan.data").joinpath("indoor_lab.json").read_text())
+
+
+# --------------------------------------------------------------------------- schema
+def _num_schema(**kw):
+    return {"type": "number", **kw}
+
+
+_VEC2 = {"type": "array", "items": {"type": "number"}, "minItems": 2, "maxItems": 2}
+_SHAPE_PROPS = {
+    "type": {"enum": ["box", "circle", "polygon"]},
+    "center": _VEC2,
+    "size": {"type": "array", "items": {"type": "number", "exclusiveMinimum": 0}, "minItems": 2, "maxItems": 2},
+    "radius": _num_schema(exclusiveMinimum=0),
+    "vertices": {"type": "array", "items": _VEC2, "minItems": 3},
+}
+SCENARIO_SCHEMA: dict = {
+    "$schema": "https://json-schema.org/draft/2020-12/schema",
+    "$id": "stlplan.scenario/1",
+    "title": "stlplan scenario, version 1",
+    "type": "object",
+    "required": ["format", "bounds", "robots"],
+    "additionalProperties": False,
+    "properties": {
+        "format": {"const": FORMAT},
+        "name": {"type": "string", "minLength": 1},
+        "bounds": {"type": "array", "items": {"type": "number"}, "minItems": 4, "maxItems": 4},
+        "obstacles": {"type": "array", "items": {
+            "type": "object", "required": ["type"], "additionalProperties": False, "properties": _SHAPE_PROPS}},
+        "dynamic_obstacles": {"type": "array", "items": {
+            "type": "object", "required": ["type", "waypoints"], "additionalProperties": False,
+            "properties": {**_SHAPE_PROPS, "waypoints": {"type": "array", "minItems": 1, "items": {
+                "type": "array", "minItems": 2, "maxItems": 2,
+                "prefixItems": [{"type": "number"}, _VEC2]}}}}},
+        "robots": {"type": "array", "minItems": 1, "items": {
+            "type": "object", "required": ["start", "goal"], "additionalProperties": False,
+            "properties": {
+                "name": {"type": "string", "pattern": "^[A-Za-z_][A-Za-z0-9_]*$"},
+                "start": {"type": "array", "items": {"type": "number"}, "minItems": 2, "maxItems": 3},
+                "goal": _VEC2,
+                "shape": {"enum": ["box", "disc"]},
+                "size": _num_schema(exclusiveMinimum=0),
+                "start_time": _num_schema(minimum=0),
+                "dynamics": {"type": "object", "additionalProperties": False, "properties": {
+                    "model": {"enum": ["unicycle", "single_integrator"]},
+                    "v_min": _num_schema(minimum=0), "v_max": _num_schema(exclusiveMinimum=0),
+                    "a_max": _num_schema(exclusiveMinimum=0), "omega_max": _num_schema(exclusiveMinimum=0),
+                    "alpha_max": _num_schema(exclusiveMinimum=0), "norm": {"enum": ["2", "inf"]}}},
+            }}},
+        "dt": _num_schema(exclusiveMinimum=0),
+        "horizon": _num_schema(exclusiveMinimum=0),
+        "goal_radius": _num_schema(exclusiveMinimum=0),
+        "epsilon": _num_schema(minimum=0),
+        "spec": {"type": ["string", "null"]},
+        "meta": {"type": "object"},
+    },
+}
