@@ -1,0 +1,135 @@
+"""Time-indexed constraints handed from a multi-robot planner to a low-level one.
+
+A :class:`MovingFootprint` says "stay clear of this footprint moving along this
+piecewise-linear path during [t_s, t_e]", i.e. the STL formula
+
+    G[t_s, t_e] ( clearance(p(t), q(t)) > margin )
+
+where ``clearance`` is the footprint clearance of :func:`stlplan.geometry.
+pair_clearance` (``||p - q||_inf - s_i - s_j`` for two boxes). Another robot's
+whole plan (it rests at its last sample afterwards) is one constraint with
+``t_e = inf``; a K-CBS conflict over an interval is one with finite bounds.
+
+:class:`ConstraintSet` holds many and answers vectorized clearance queries for
+batches of timed positions, which is what the planners' rollouts need.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .geometry import pair_clearance
+from .stl.formula import Always, Predicate, Signal
+
+__all__ = ["MovingFootprint", "ReachBy", "ConstraintSet"]
+
+
+@dataclass(frozen=True, eq=False)
+class MovingFootprint:
+    """Avoid ``owner``'s footprint moving along (t, xy) during [t_s, t_e].
+
+    Parameters
+    ----------
+    owner : name of the robot (or obstacle) whose footprint it is.
+    t : (m,) increasing sample times; xy : (m, 2) positions (held after t[-1]).
+    shape, size : its footprint.
+    t_s, t_e : the interval in seconds (``t_e`` may be ``inf``).
+    margin : extra clearance demanded (``2 epsilon`` between robots).
+    """
+
+    owner: str
+    t: np.ndarray
+    xy: np.ndarray
+    shape: str
+    size: float
+    t_s: float = 0.0
+    t_e: float = math.inf
+    margin: float = 0.0
+
+    def position(self, t) -> np.ndarray:
+        t = np.asarray(t, float)
+        return np.stack([np.interp(t, self.t, self.xy[:, 0]), np.interp(t, self.t, self.xy[:, 1])], axis=-1)
+
+    def clearance(self, P: np.ndarray, t: np.ndarray, shape: str, size: float) -> np.ndarray:
+        """Clearance minus margin of positions P (N,2) at times t (N,); +inf outside [t_s, t_e]."""
+        c = pair_clearance(P, self.position(t), shape, size, self.shape, self.size) - self.margin
+        active = (t >= self.t_s - 1e-9) & (t <= self.t_e + 1e-9)
+        return np.where(active, c, np.inf)
+
+    def to_stl(self, robot: str = "ego"):
+        """The constraint as an STL formula over signal ``clear(robot, owner)``."""
+        pred = Predicate(((Signal("clear", (robot, self.owner)), 1.0),), -self.margin)
+        return Always(self.t_s, self.t_e, pred)
+
+
+@dataclass(frozen=True)
+class ReachBy:
+    """Be inside the box ``center +- radius`` (inf-norm) at some time in [t_s, t_e]."""
+
+    center: tuple[float, float]
+    radius: float
+    t_s: float
+    t_e: float
+
+
+@dataclass
+class ConstraintSet:
+    """A collection of :class:`MovingFootprint` constraints with fast queries."""
+
+    items: list[MovingFootprint] = field(default_factory=list)
+    reach: list[ReachBy] = field(default_factory=list)
+
+    def __len__(self) -> int:
+        return len(self.items)
+
+    def __bool__(self) -> bool:
+        return bool(self.items) or bool(self.reach)
+
+    def add(self, c: MovingFootprint) -> "ConstraintSet":
+        return ConstraintSet(self.items + [c], list(self.reach))
+
+    def extend(self, cs) -> "ConstraintSet":
+        return ConstraintSet(self.items + list(cs), list(self.reach))
+
+    @property
+    def last_end(self) -> float:
+        """Latest finite end time of any constraint (inf if one never ends)."""
+        return max((c.t_e for c in self.items), default=0.0)
+
+    def clearance(self, P: np.ndarray, t: np.ndarray, shape: str, size: float) -> np.ndarray:
+        """Min clearance over all constraints of positions P (N,2) at times t (N,) -> (N,)."""
+        P = np.asarray(P, float).reshape(-1, 2)
+        t = np.broadcast_to(np.asarray(t, float).reshape(-1), (len(P),))
+        out = np.full(len(P), np.inf)
+        for c in self.items:
+            out = np.minimum(out, c.clearance(P, t, shape, size))
+        return out
+
+    def clearance_grid(self, P: np.ndarray, t: np.ndarray, shape: str, size: float) -> np.ndarray:
+        """Clearance of a batch of rollouts sharing one time grid.
+
+        P (B, S, 2) positions, t (S,) increasing times -> (B, S); only the
+        active time slice of each constraint is evaluated.
+        """
+        P = np.asarray(P, float)
+        t = np.asarray(t, float)
+        out = np.full(P.shape[:2], np.inf)
+        for c in self.items:
+            lo = int(np.searchsorted(t, c.t_s - 1e-9))
+            hi = int(np.searchsorted(t, c.t_e + 1e-9, side="right"))
+            if hi <= lo:
+                continue
+            q = c.position(t[lo:hi])
+            cl = pair_clearance(P[:, lo:hi], q[None], shape, size, c.shape, c.size) - c.margin
+            out[:, lo:hi] = np.minimum(out[:, lo:hi], cl)
+        return out
+
+    def first_violation(self, P, t, shape, size) -> int:
+        """Index of the first sample with clearance <= 0, or -1."""
+        c = self.clearance(P, t, shape, size)
+        bad = np.flatnonzero(c <= 0)
+        return int(bad[0]) if len(bad) else -1
+

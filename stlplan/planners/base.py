@@ -1,0 +1,225 @@
+"""What every planner shares: the registry, deadlines, low-level plans, results.
+
+A planner is registered under a name and built from a parameter dataclass::
+
+    @register("cbot", params=CBOTParams)
+    class CBOTPlanner(Planner): ...
+
+    planner = make_planner("cbot", window_radius=0.3)
+    result = planner.solve(scenario, seed=0, time_limit=10.0)
+
+``solve`` is deterministic for a seed and returns on time: ``timeout`` once
+the limit is hit. Single-robot ("low-level") planners also implement
+:meth:`LowLevelPlanner.plan` taking time-indexed constraints, which is what
+the multi-robot planners compose.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+import traceback
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from ..constraints import ConstraintSet
+from ..errors import ScenarioError, SolverError, StlplanError
+from ..result import Result, Status, Trajectory
+from ..scenario import Robot, Scenario
+
+__all__ = [
+    "Deadline", "LowLevelPlan", "Planner", "LowLevelPlanner", "register", "make_planner",
+    "planner_names", "planner_info", "trajectory_metrics", "finish_result",
+]
+
+_REGISTRY: dict[str, tuple[type, type, str]] = {}
+
+
+class Deadline:
+    """A wall-clock time limit: ``remaining()``, ``expired()``, ``sub(seconds)``."""
+
+    def __init__(self, seconds: float | None, *, parent: "Deadline | None" = None):
+        now = time.perf_counter()
+        end = now + seconds if seconds is not None else float("inf")
+        if parent is not None:
+            end = min(end, parent.end)
+        self.start, self.end = now, end
+
+    def remaining(self) -> float:
+        return self.end - time.perf_counter()
+
+    def expired(self) -> bool:
+        return time.perf_counter() >= self.end
+
+    def sub(self, seconds: float | None) -> "Deadline":
+        return Deadline(seconds, parent=self)
+
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.start
+
+
+@dataclass
+class LowLevelPlan:
+    """A single robot's plan: ``status``, states (n, 5) at times t (n,), stats."""
+
+    status: Status
+    t: np.ndarray | None = None
+    states: np.ndarray | None = None
+    stats: dict = field(default_factory=dict)
+    message: str = ""
+
+    def __bool__(self) -> bool:
+        return self.status == Status.SOLVED
+
+    @property
+    def xy(self) -> np.ndarray:
+        return self.states[:, :2]
+
+    def path_length(self) -> float:
+        d = np.diff(self.states[:, :2], axis=0)
+        return float(np.hypot(d[:, 0], d[:, 1]).sum())
+
+    @property
+    def arrival(self) -> float:
+        return float(self.t[-1])
+
+
+class Planner:
+    """Base class: subclasses implement :meth:`_solve` and are registered by name."""
+
+    name: str = "planner"
+    Params: type = None
+
+    def __init__(self, params=None, **overrides):
+        if params is None:
+            params = self.Params() if self.Params is not None else None
+        if overrides:
+            fields = {f.name for f in dataclasses.fields(self.Params)}
+            for k in overrides:
+                if k not in fields:
+                    raise ValueError(f"{self.name}: unknown parameter {k!r} (known: {', '.join(sorted(fields))})")
+            params = dataclasses.replace(params, **overrides)
+        self.params = params
+
+    def params_dict(self) -> dict:
+        return dataclasses.asdict(self.params) if self.params is not None else {}
+
+    def solve(self, scenario: Scenario, *, seed: int = 0, time_limit: float = 60.0) -> Result:
+        """Plan for every robot of ``scenario``; never raises for solver trouble.
+
+        Returns a :class:`Result` whose status is ``solved``, ``failed``,
+        ``timeout`` or ``error`` (with the message).
+        """
+        deadline = Deadline(time_limit)
+        try:
+            res = self._solve(scenario, seed=seed, deadline=deadline)
+        except StlplanError as e:
+            res = Result(scenario.name, self.name, Status.INVALID_INPUT if isinstance(e, ScenarioError)
+                         else Status.ERROR, message=str(e))
+        except MemoryError:
+            res = Result(scenario.name, self.name, Status.ERROR, message="out of memory")
+        except Exception as e:  # a bug or a solver crash must not kill a sweep
+            tb = traceback.extract_tb(e.__traceback__)[-1]
+            res = Result(scenario.name, self.name, Status.ERROR,
+                         message=f"{type(e).__name__}: {e} (at {tb.filename.split('/')[-1]}:{tb.lineno})")
+        res.runtime_s = deadline.elapsed()
+        res.planner = self.name
+        res.seed = seed
+        res.params = self.params_dict()
+        if res.status == Status.SOLVED:
+            finish_result(scenario, res)
+        else:
+            res.trajectories = res.trajectories if res.status == Status.SOLVED else []
+        return res
+
+    def _solve(self, scenario: Scenario, *, seed: int, deadline: Deadline) -> Result:  # pragma: no cover
+        raise NotImplementedError
+
+
+class LowLevelPlanner(Planner):
+    """A single-robot planner usable under time-indexed constraints.
+
+    On a multi-robot scenario, :meth:`solve` plans each robot alone, ignoring
+    the others (the result's message says so), dividing the time limit.
+    """
+
+    def plan(self, robot: Robot, scenario: Scenario, constraints: ConstraintSet | None = None, *,
+             seed: int = 0, deadline: Deadline | float | None = None) -> LowLevelPlan:  # pragma: no cover
+        raise NotImplementedError
+
+    def _solve(self, scenario: Scenario, *, seed: int, deadline: Deadline) -> Result:
+        trajs, stats = [], {}
+        n = len(scenario.robots)
+        for i, r in enumerate(scenario.robots):
+            share = deadline.sub(deadline.remaining() / (n - i))
+            lp = self.plan(r, scenario, ConstraintSet(), seed=seed + 7919 * i, deadline=share)
+            for k, v in lp.stats.items():
+                if isinstance(v, (int, float)):
+                    stats[k] = stats.get(k, 0) + v
+            if not lp:
+                status = Status.TIMEOUT if deadline.expired() or lp.status == Status.TIMEOUT else lp.status
+                return Result(scenario.name, self.name, status, message=f"{r.name}: {lp.message or lp.status.value}",
+                              stats=stats)
+            trajs.append(Trajectory.from_states(r.name, lp.t, lp.states))
+        msg = "each robot planned alone, ignoring the other robots" if n > 1 else ""
+        return Result(scenario.name, self.name, Status.SOLVED, trajs, message=msg, stats=stats)
+
+
+def register(name: str, *, params: type | None = None, summary: str = "") -> Callable[[type], type]:
+    """Class decorator: make a planner available as ``name``."""
+
+    def deco(cls):
+        cls.name = name
+        if params is not None:
+            cls.Params = params
+        _REGISTRY[name] = (cls, cls.Params, summary or (cls.__doc__ or "").strip().splitlines()[0])
+        return cls
+
+    return deco
+
+
+def _load_all() -> None:
+    from . import _all  # noqa: F401  (importing registers every planner)
+
+
+def make_planner(name: str, **params) -> Planner:
+    """Build a registered planner with parameter overrides by name."""
+    _load_all()
+    if name not in _REGISTRY:
+        raise ValueError(f"planner: unknown {name!r} (known: {', '.join(sorted(_REGISTRY))})")
+    cls = _REGISTRY[name][0]
+    return cls(**params)
+
+
+def planner_names() -> list[str]:
+    _load_all()
+    return sorted(_REGISTRY)
+
+
+def planner_info() -> list[tuple[str, str]]:
+    _load_all()
+    return [(n, _REGISTRY[n][2]) for n in sorted(_REGISTRY)]
+
+
+def trajectory_metrics(scenario: Scenario, trajectories: list[Trajectory]) -> dict:
+    """Path lengths, makespan, sum of costs (arrival times) of a plan."""
+    pl = {tr.robot: tr.path_length() for tr in trajectories}
+    arr = {tr.robot: tr.duration for tr in trajectories}
+    return {"path_length": pl, "path_length_total": float(sum(pl.values())),
+            "makespan": float(max(arr.values(), default=0.0)), "sum_of_costs": float(sum(arr.values())),
+            "arrival": arr}
+
+
+def finish_result(scenario: Scenario, res: Result) -> Result:
+    """Fill the metrics of a solved result (robustness of the mission included)."""
+    res.metrics.update(trajectory_metrics(scenario, res.trajectories))
+    try:
+        from ..stl.mission import mission_robustness
+
+        res.metrics["robustness"] = float(mission_robustness(scenario, res.trajectories))
+    except StlplanError as e:
+        res.metrics["robustness"] = None
+        res.message = (res.message + "; " if res.message else "") + f"robustness not computed: {e}"
+    return res

@@ -1,0 +1,415 @@
+"""Hand-written recursive-descent parser for the STL text grammar.
+
+See ``docs/STL.md`` for the full grammar.  In short, loosest to tightest::
+
+    formula   := implies
+    implies   := or ( '->' implies )?                      (right associative)
+    or        := and ( ('|' | 'or') and )*
+    and       := until ( ('&' | 'and') until )*
+    until     := unary ( ('U' | 'until') interval? until )?   (right associative)
+    unary     := ('!' | 'not') unary
+               | ('G' | 'always' | 'F' | 'eventually') interval? unary
+               | primary
+    primary   := 'true' | 'false' | predicate | '(' formula ')'
+    interval  := '[' number ',' (number | 'inf') ']'        (seconds)
+    predicate := expr ( ('>' | '>=' | '<' | '<=') expr )?
+    expr      := term ( ('+' | '-') term )*
+    term      := factor ( ('*' | '/') factor )*
+    factor    := ('-' | '+') factor | number | signal | '(' expr ')'
+    signal    := ident '(' ( arg ( ',' arg )* )? ')'
+    arg       := ident | '-'? number
+
+A missing interval means ``[0, inf]``.  A bare expression used as a formula
+means ``expr >= 0``.  Expressions must be linear in the signals.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+from typing import Callable, NoReturn, TypeVar
+
+from stlplan.errors import SpecError
+from stlplan.stl.formula import (
+    RESERVED_WORDS,
+    Always,
+    And,
+    Eventually,
+    FalseF,
+    Formula,
+    Implies,
+    Not,
+    Or,
+    Predicate,
+    Signal,
+    TrueF,
+    Until,
+)
+
+__all__ = ["parse"]
+
+_T = TypeVar("_T")
+
+_TOKEN_RE = re.compile(
+    r"""
+    (?P<ws>\s+)
+  | (?P<num>(?:\d+\.\d*|\.\d+|\d+)(?:[eE][+-]?\d+)?)
+  | (?P<ident>[A-Za-z_][A-Za-z0-9_]*)
+  | (?P<op>->|>=|<=|[()\[\],+\-*/<>!&|])
+    """,
+    re.VERBOSE,
+)
+
+_COMPARISONS = (">=", ">", "<=", "<")
+
+
+@dataclass(frozen=True)
+class _Tok:
+    kind: str  # 'num', 'ident', 'op', 'end'
+    text: str
+    pos: int  # 0-based offset into the text
+
+
+class _Linear:
+    """Linear expression ``sum coef * signal + const`` while parsing."""
+
+    __slots__ = ("terms", "const")
+
+    def __init__(self, terms: dict[Signal, float] | None = None, const: float = 0.0) -> None:
+        self.terms = terms if terms is not None else {}
+        self.const = const
+
+    def scaled(self, k: float) -> "_Linear":
+        return _Linear({s: c * k for s, c in self.terms.items()}, self.const * k)
+
+    def plus(self, other: "_Linear", sign: float) -> "_Linear":
+        terms = dict(self.terms)
+        for s, c in other.terms.items():
+            terms[s] = terms.get(s, 0.0) + sign * c
+        return _Linear(terms, self.const + sign * other.const)
+
+
+def _describe(tok: _Tok) -> str:
+    if tok.kind == "end":
+        return "end of input"
+    text = tok.text if len(tok.text) <= 20 else tok.text[:17] + "..."
+    return f"'{text}'"
+
+
+class _Parser:
+    def __init__(self, text: str) -> None:
+        self.text = text
+        self.toks = self._lex(text)
+        self.i = 0
+        # furthest error seen while backtracking: (pos, message)
+        self.best: tuple[int, str] | None = None
+
+    # -- lexing --------------------------------------------------------------
+
+    def _where(self, pos: int) -> str:
+        line = self.text.count("\n", 0, pos) + 1
+        col = pos - (self.text.rfind("\n", 0, pos) + 1) + 1
+        if "\n" in self.text:
+            return f"line {line}, column {col}"
+        return f"column {col}"
+
+    def _lex(self, text: str) -> list[_Tok]:
+        toks: list[_Tok] = []
+        pos = 0
+        while pos < len(text):
+            m = _TOKEN_RE.match(text, pos)
+            if m is None:
+                ch = text[pos]
+                shown = repr(ch)[1:-1] if ch.isprintable() else ascii(ch)[1:-1]
+                raise SpecError(f"spec: {self._where(pos)}: unexpected character '{shown}'")
+            kind = m.lastgroup
+            if kind != "ws":
+                toks.append(_Tok(kind, m.group(), pos))
+            pos = m.end()
+        toks.append(_Tok("end", "", len(text)))
+        return toks
+
+    # -- helpers -------------------------------------------------------------
+
+    @property
+    def tok(self) -> _Tok:
+        return self.toks[self.i]
+
+    def peek(self, k: int = 1) -> _Tok:
+        return self.toks[min(self.i + k, len(self.toks) - 1)]
+
+    def fail(self, expected: str, tok: _Tok | None = None) -> NoReturn:
+        tok = tok or self.tok
+        raise SpecError(f"spec: {self._where(tok.pos)}: expected {expected} but found {_describe(tok)}")
+
+    def fail_at(self, tok: _Tok, message: str) -> NoReturn:
+        raise SpecError(f"spec: {self._where(tok.pos)}: {message}")
+
+    def at(self, *texts: str) -> bool:
+        t = self.tok
+        return t.kind in ("op", "ident") and t.text in texts
+
+    def expect(self, text: str) -> _Tok:
+        if not self.at(text):
+            self.fail(f"'{text}'")
+        t = self.tok
+        self.i += 1
+        return t
+
+    def attempt(self, fn: Callable[[], _T]) -> tuple[bool, _T | None]:
+        """Run ``fn``; on failure rewind, remember the error and report False."""
+        start = self.i
+        try:
+            return True, fn()
+        except SpecError as exc:
+            pos = self.toks[self.i].pos if self.i < len(self.toks) else len(self.text)
+            pos = max(pos, self._err_pos)
+            if self.best is None or pos >= self.best[0]:
+                self.best = (pos, str(exc))
+            self.i = start
+            return False, None
+
+    _err_pos = 0
+
+    # -- formula levels ------------------------------------------------------
+
+    def parse(self) -> Formula:
+        f = self.implies()
+        if self.tok.kind != "end":
+            self.fail("end of input")
+        return f
+
+    def implies(self) -> Formula:
+        left = self.or_()
+        if self.at("->"):
+            self.i += 1
+            return Implies(left, self.implies())
+        return left
+
+    def or_(self) -> Formula:
+        kids = [self.and_()]
+        while self.at("|", "or"):
+            self.i += 1
+            kids.append(self.and_())
+        return kids[0] if len(kids) == 1 else Or(tuple(kids))
+
+    def and_(self) -> Formula:
+        kids = [self.until()]
+        while self.at("&", "and"):
+            self.i += 1
+            kids.append(self.until())
+        return kids[0] if len(kids) == 1 else And(tuple(kids))
+
+    def until(self) -> Formula:
+        left = self.unary()
+        if self.at("U", "until"):
+            op = self.tok
+            self.i += 1
+            a, b = self.interval(op)
+            right = self.until()
+            return Until(a, b, left, right)
+        return left
+
+    def unary(self) -> Formula:
+        if self.at("!", "not"):
+            self.i += 1
+            return Not(self.unary())
+        if self.at("G", "always", "F", "eventually"):
+            op = self.tok
+            self.i += 1
+            a, b = self.interval(op)
+            child = self.unary()
+            if op.text in ("G", "always"):
+                return Always(a, b, child)
+            return Eventually(a, b, child)
+        return self.primary()
+
+    def interval(self, op: _Tok) -> tuple[float, float]:
+        if not self.at("["):
+            return 0.0, math.inf
+        self.i += 1
+        a_tok = self.tok
+        a = self.bound()
+        self.expect(",")
+        b = self.bound()
+        self.expect("]")
+        if math.isinf(a) or not 0.0 <= a <= b:
+            self.fail_at(a_tok, f"interval [{a:g}, {b:g}] must satisfy 0 <= a <= b with a finite")
+        return a, b
+
+    def bound(self) -> float:
+        sign = 1.0
+        if self.at("-"):
+            self.i += 1
+            sign = -1.0
+        t = self.tok
+        if t.kind == "num":
+            self.i += 1
+            return sign * float(t.text)
+        if t.kind == "ident" and t.text == "inf":
+            self.i += 1
+            return sign * math.inf
+        self.fail("a number or 'inf'")
+
+    def primary(self) -> Formula:
+        t = self.tok
+        if t.kind == "ident" and t.text == "true":
+            self.i += 1
+            return TrueF()
+        if t.kind == "ident" and t.text == "false":
+            self.i += 1
+            return FalseF()
+        if self.at("("):
+            # '(' opens either an arithmetic sub-expression of a predicate,
+            # e.g. '(x(r0) + 1) > 2', or a parenthesized formula.  Try the
+            # predicate first; a predicate that parses means the same thing
+            # as the formula reading whenever both succeed.
+            self.best = None
+            ok, pred = self.attempt(self.predicate)
+            if ok:
+                return pred  # type: ignore[return-value]
+            saved = self.best
+            ok, inner = self.attempt(self.paren_formula)
+            if ok:
+                return inner  # type: ignore[return-value]
+            # both readings failed: report the one that got further
+            best = self.best if saved is None or self.best[0] >= saved[0] else saved
+            raise SpecError(best[1])
+        return self.predicate()
+
+    def paren_formula(self) -> Formula:
+        self.expect("(")
+        f = self.implies()
+        self.expect(")")
+        return f
+
+    # -- predicates ----------------------------------------------------------
+
+    def predicate(self) -> Predicate:
+        lhs = self.expr()
+        if self.tok.kind == "op" and self.tok.text in _COMPARISONS:
+            op = self.tok.text
+            self.i += 1
+            rhs = self.expr()
+            diff = lhs.plus(rhs, -1.0) if op in (">=", ">") else rhs.plus(lhs, -1.0)
+        else:
+            diff = lhs
+        for sig, c in diff.terms.items():
+            if not math.isfinite(c):
+                self.fail_at(self.tok, f"coefficient of {sig} is not finite")
+        if not math.isfinite(diff.const):
+            self.fail_at(self.tok, "constant term of the predicate is not finite")
+        return Predicate(tuple(diff.terms.items()), diff.const)
+
+    def expr(self) -> _Linear:
+        acc = self.term()
+        while self.at("+", "-"):
+            sign = 1.0 if self.tok.text == "+" else -1.0
+            self.i += 1
+            acc = acc.plus(self.term(), sign)
+        return acc
+
+    def term(self) -> _Linear:
+        acc = self.factor()
+        while self.at("*", "/"):
+            op = self.tok
+            self.i += 1
+            rhs = self.factor()
+            if op.text == "*":
+                if acc.terms and rhs.terms:
+                    self.fail_at(op, "non-linear expression: product of two signal expressions")
+                acc = rhs.scaled(acc.const) if not acc.terms else acc.scaled(rhs.const)
+            else:
+                if rhs.terms:
+                    self.fail_at(op, "non-linear expression: division by a signal expression")
+                if rhs.const == 0.0:
+                    self.fail_at(op, "division by zero")
+                acc = acc.scaled(1.0 / rhs.const)
+        return acc
+
+    def factor(self) -> _Linear:
+        t = self.tok
+        if self.at("-", "+"):
+            self.i += 1
+            inner = self.factor()
+            return inner.scaled(-1.0) if t.text == "-" else inner
+        if t.kind == "num":
+            self.i += 1
+            return _Linear(const=float(t.text))
+        if self.at("("):
+            self.i += 1
+            inner = self.expr()
+            self.expect(")")
+            return inner
+        if t.kind == "ident" and t.text not in RESERVED_WORDS:
+            return _Linear({self.signal(): 1.0})
+        self.fail("a number, a signal or '('")
+
+    def signal(self) -> Signal:
+        name = self.tok
+        self.i += 1
+        if not self.at("("):
+            self.fail(f"'(' after signal name '{name.text}'")
+        self.i += 1
+        args: list[object] = []
+        if not self.at(")"):
+            while True:
+                args.append(self.arg())
+                if self.at(","):
+                    self.i += 1
+                    continue
+                break
+        self.expect(")")
+        return Signal(name.text, tuple(args))
+
+    def arg(self) -> object:
+        t = self.tok
+        if t.kind == "ident":
+            self.i += 1
+            return t.text
+        sign = 1.0
+        if self.at("-"):
+            self.i += 1
+            sign = -1.0
+            t = self.tok
+        if t.kind == "num":
+            self.i += 1
+            return sign * float(t.text)
+        self.fail("a signal argument (identifier or number)")
+
+
+def parse(text: str) -> Formula:
+    """Parse an STL formula from text.
+
+    Parameters
+    ----------
+    text : str
+        Formula in the grammar of ``docs/STL.md``, e.g.
+        ``"G[0,30](dist_inf(r0, r1) > 0.5) & F[0,60](reach(r2, 0.3))"``.
+
+    Returns
+    -------
+    Formula
+        The formula tree; ``parse(str(f)) == f`` for every formula ``f``.
+
+    Raises
+    ------
+    SpecError
+        On a syntax error (the one-line message names the column, e.g.
+        ``spec: column 14: expected ']' but found ','``), a non-linear
+        predicate or a bad interval.
+    """
+    if not isinstance(text, str):
+        raise SpecError(f"spec: expected a string, got {type(text).__name__}")
+    parser = _Parser(text)
+    try:
+        return parser.parse()
+    except RecursionError:
+        raise SpecError("spec: formula is nested too deeply") from None
+    except SpecError as exc:
+        msg = str(exc)
+        if not msg.startswith("spec:"):
+            # errors raised by the formula constructors (e.g. bad signal args)
+            msg = f"spec: {parser._where(parser.tok.pos)}: {msg}"
+        raise SpecError(msg) from None
