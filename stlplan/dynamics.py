@@ -64,24 +64,8 @@ def accel_toward(S: np.ndarray, cmd: np.ndarray, h: float, lim: Unicycle) -> tup
     return a, al
 
 
-def rollout_commands(S0: np.ndarray, cmd: np.ndarray, steps: int, h: float, lim: Unicycle) -> np.ndarray:
-    """Roll out constant velocity commands with bounded acceleration.
-
-    Parameters
-    ----------
-    S0 : (5,) or (B, 5) start state(s).
-    cmd : (B, 2) target (v, omega); clipped to the velocity limits.
-    steps : number of steps of length ``h``.
-    lim : the robot's :class:`~stlplan.scenario.Unicycle` limits.
-
-    Returns
-    -------
-    (B, steps + 1, 5) states, the first being ``S0``.
-    """
-    cmd = np.asarray(cmd, float).reshape(-1, 2)
+def _rollout_numpy(S, cmd, steps, h, lim):
     B = len(cmd)
-    S = np.broadcast_to(np.asarray(S0, float).reshape(-1, STATE_DIM), (B, STATE_DIM)).copy()
-    cmd = np.stack([np.clip(cmd[:, 0], lim.v_min, lim.v_max), np.clip(cmd[:, 1], -lim.omega_max, lim.omega_max)], 1)
     out = np.empty((B, steps + 1, STATE_DIM))
     out[:, 0] = S
     for k in range(steps):
@@ -92,6 +76,85 @@ def rollout_commands(S0: np.ndarray, cmd: np.ndarray, steps: int, h: float, lim:
         S[:, 4] = np.clip(S[:, 4], -lim.omega_max, lim.omega_max)
         out[:, k + 1] = S
     return out
+
+
+def _make_numba_rollout():
+    try:
+        import numba
+    except ImportError:  # pragma: no cover - numba is a declared dependency
+        return None
+
+    @numba.njit(cache=True, fastmath=False, nogil=True)
+    def kernel(S0, cmd, steps, h, vmin, vmax, wmax, amax, almax):  # pragma: no cover - compiled
+        B = cmd.shape[0]
+        out = np.empty((B, steps + 1, 5))
+        h2 = 0.5 * h
+        for b in range(B):
+            x, y, th, v, w = S0[b, 0], S0[b, 1], S0[b, 2], S0[b, 3], S0[b, 4]
+            out[b, 0, 0] = x
+            out[b, 0, 1] = y
+            out[b, 0, 2] = th
+            out[b, 0, 3] = v
+            out[b, 0, 4] = w
+            for k in range(steps):
+                a = min(max((cmd[b, 0] - v) / h, -amax), amax)
+                al = min(max((cmd[b, 1] - w) / h, -almax), almax)
+                v2 = v + h2 * a
+                w2 = w + h2 * al
+                v4 = v + h * a
+                w4 = w + h * al
+                th2a = th + h2 * w
+                th2b = th + h2 * w2
+                th4 = th + h * w2
+                x = x + h / 6.0 * (v * np.cos(th) + 2 * v2 * np.cos(th2a) + 2 * v2 * np.cos(th2b) + v4 * np.cos(th4))
+                y = y + h / 6.0 * (v * np.sin(th) + 2 * v2 * np.sin(th2a) + 2 * v2 * np.sin(th2b) + v4 * np.sin(th4))
+                th = th + h / 6.0 * (w + 4 * w2 + w4)
+                v = min(max(v4, vmin), vmax)
+                w = min(max(w4, -wmax), wmax)
+                out[b, k + 1, 0] = x
+                out[b, k + 1, 1] = y
+                out[b, k + 1, 2] = th
+                out[b, k + 1, 3] = v
+                out[b, k + 1, 4] = w
+        return out
+
+    return kernel
+
+
+_NUMBA_ROLLOUT = None
+_NUMBA_TRIED = False
+
+
+def rollout_commands(S0: np.ndarray, cmd: np.ndarray, steps: int, h: float, lim: Unicycle,
+                     *, backend: str = "auto") -> np.ndarray:
+    """Roll out constant velocity commands with bounded acceleration.
+
+    Parameters
+    ----------
+    S0 : (5,) or (B, 5) start state(s).
+    cmd : (B, 2) target (v, omega); clipped to the velocity limits.
+    steps : number of steps of length ``h``.
+    lim : the robot's :class:`~stlplan.scenario.Unicycle` limits.
+
+    backend : 'auto' (numba when available, ~10x faster on small batches) or 'numpy'.
+
+    Returns
+    -------
+    (B, steps + 1, 5) states, the first being ``S0``.
+    """
+    global _NUMBA_ROLLOUT, _NUMBA_TRIED
+    cmd = np.asarray(cmd, float).reshape(-1, 2)
+    B = len(cmd)
+    S = np.broadcast_to(np.asarray(S0, float).reshape(-1, STATE_DIM), (B, STATE_DIM)).copy()
+    cmd = np.stack([np.clip(cmd[:, 0], lim.v_min, lim.v_max), np.clip(cmd[:, 1], -lim.omega_max, lim.omega_max)], 1)
+    if backend != "numpy":
+        if not _NUMBA_TRIED:
+            _NUMBA_TRIED = True
+            _NUMBA_ROLLOUT = _make_numba_rollout()
+        if _NUMBA_ROLLOUT is not None:
+            return _NUMBA_ROLLOUT(S, cmd, int(steps), float(h), float(lim.v_min), float(lim.v_max),
+                                  float(lim.omega_max), float(lim.a_max), float(lim.alpha_max))
+    return _rollout_numpy(S, cmd, steps, h, lim)
 
 
 def rollout_single_integrator(P0: np.ndarray, vel: np.ndarray, steps: int, h: float,

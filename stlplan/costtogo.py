@@ -1,0 +1,169 @@
+"""Cost-to-go fields: geodesic distance to a goal around the static obstacles.
+
+cBOT's objective J(u) is the cost-to-go from where a candidate control leads;
+straight-line distance has local minima behind obstacles (a bugtrap is the
+classic case), so the field is the length of the shortest path to the goal for
+the robot's footprint, computed once per (scenario, goal, footprint) on a grid
+with a 16-neighbour Dijkstra (moves (1,0), (1,1), (1,2) and their symmetries,
+so in free space it overestimates Euclidean distance by at most 2.8 %) and
+queried with bilinear interpolation. Cells blocked for the footprint carry
+the value of the nearest free cell plus the distance to it, so the field is
+continuous and still points out of obstacles.
+
+Examples
+--------
+>>> from stlplan.scenario import indoor_lab
+>>> sc = indoor_lab(); r = sc.robots[0]
+>>> f = CostToGo.for_robot(sc, r)
+>>> float(f(r.goal_xy[None])[0]) < 0.05
+True
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .geometry import World
+from .scenario import Robot, Scenario
+
+__all__ = ["CostToGo"]
+
+_MOVES = [(1, 0), (0, 1), (1, 1), (1, -1), (1, 2), (2, 1), (1, -2), (2, -1)]  # half of the 16; graph undirected
+_CACHE: dict = {}
+
+
+class CostToGo:
+    """Geodesic distance-to-goal field on a grid.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    goal : (2,) goal position.
+    shape, size : the robot footprint.
+    margin : extra clearance required of free cells (besides ``epsilon``).
+    resolution : cell size in metres (default: extent / 160, clipped to [0.05, 0.25]).
+    """
+
+    def __init__(self, scenario: Scenario, goal, shape: str, size: float, *, margin: float = 0.0,
+                 resolution: float | None = None):
+        from scipy import ndimage
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.csgraph import dijkstra
+
+        xmin, ymin, xmax, ymax = scenario.bounds
+        ext = max(xmax - xmin, ymax - ymin)
+        h = float(np.clip(ext / 160.0, 0.05, 0.25)) if resolution is None else float(resolution)
+        nx, ny = int(np.ceil((xmax - xmin) / h)) + 1, int(np.ceil((ymax - ymin) / h)) + 1
+        self.h, self.x0, self.y0, self.nx, self.ny = h, xmin, ymin, nx, ny
+        gx = xmin + h * np.arange(nx)
+        gy = ymin + h * np.arange(ny)
+        X, Y = np.meshgrid(gx, gy, indexing="ij")
+        P = np.stack([X.ravel(), Y.ravel()], axis=1)
+        world = World(scenario)
+        clear = world.clearance(P, shape, size).reshape(nx, ny)
+        free = clear > scenario.epsilon + margin
+        goal = np.asarray(goal, float)
+        idx = np.arange(nx * ny).reshape(nx, ny)
+        rows, cols, w = [], [], []
+        for dx, dy in _MOVES:
+            si = slice(max(0, -dx), nx - max(0, dx))
+            sj = slice(max(0, -dy), ny - max(0, dy))
+
+            def cell(ox, oy, si=si, sj=sj):  # free[i + ox, j + oy] for every source cell (i, j)
+                return free[si.start + ox:si.stop + ox, sj.start + oy:sj.stop + oy]
+
+            ok = cell(0, 0) & cell(dx, dy)
+            if abs(dx) == 2:  # knight moves: the two cells passed on the way must be free too
+                ok &= cell(int(np.sign(dx)), 0) & cell(int(np.sign(dx)), dy)
+            elif abs(dy) == 2:
+                ok &= cell(0, int(np.sign(dy))) & cell(dx, int(np.sign(dy)))
+            elif dx and dy:  # diagonal: no corner cutting
+                ok &= cell(dx, 0) & cell(0, dy)
+            ia = idx[si, sj][ok]
+            ib = idx[si.start + dx:si.stop + dx, sj.start + dy:sj.stop + dy][ok]
+            rows.append(ia)
+            cols.append(ib)
+            w.append(np.full(len(ia), h * np.hypot(dx, dy)))
+        # a virtual source node linked to the free cells around the goal with their exact distance
+        src = nx * ny
+        ci, cj = (goal[0] - xmin) / h, (goal[1] - ymin) / h
+        near = []
+        for di in range(-2, 3):
+            for dj in range(-2, 3):
+                i, j = int(np.floor(ci)) + di, int(np.floor(cj)) + dj
+                if 0 <= i < nx and 0 <= j < ny and free[i, j]:
+                    near.append((i, j))
+        if near:
+            nn = np.array(near)
+            rows.append(np.full(len(nn), src))
+            cols.append(idx[nn[:, 0], nn[:, 1]])
+            w.append(np.hypot(gx[nn[:, 0]] - goal[0], gy[nn[:, 1]] - goal[1]) + 1e-12)
+        r = np.concatenate(rows)
+        c = np.concatenate(cols)
+        ww = np.concatenate(w)
+        G = coo_matrix((ww, (r, c)), shape=(nx * ny + 1, nx * ny + 1)).tocsr()
+        dist = dijkstra(G, directed=False, indices=src)[:-1].reshape(nx, ny)
+        reach = np.isfinite(dist)
+        self.reachable = reach
+        if reach.any():
+            far = ~reach
+            # nearest reachable cell for every other cell; value = its value + distance to it
+            dt_, (ii, jj) = ndimage.distance_transform_edt(far, sampling=h, return_indices=True)
+            filled = dist[ii, jj] + dt_
+            filled = np.where(reach, dist, filled + 2.0 * h)
+        else:
+            filled = np.hypot(X - goal[0], Y - goal[1])
+        self.field = filled
+        self.goal = goal
+
+    @classmethod
+    def for_robot(cls, scenario: Scenario, robot: Robot, *, margin: float = 0.0,
+                  resolution: float | None = None) -> "CostToGo":
+        """Cached field for a robot's goal and footprint in this scenario."""
+        key = (id(scenario), tuple(np.round(robot.goal_xy, 9)), robot.shape, robot.size, margin, resolution)
+        hit = _CACHE.get(key)
+        if hit is not None and hit[0] is scenario:
+            return hit[1]
+        if len(_CACHE) > 512:
+            _CACHE.clear()
+        f = cls(scenario, robot.goal_xy, robot.shape, robot.size, margin=margin, resolution=resolution)
+        _CACHE[key] = (scenario, f)
+        return f
+
+    def _cell(self, P):
+        P = np.asarray(P, float)
+        u = np.minimum(np.maximum((P[..., 0] - self.x0) / self.h, 0.0), self.nx - 1.000001)
+        v = np.minimum(np.maximum((P[..., 1] - self.y0) / self.h, 0.0), self.ny - 1.000001)
+        i = u.astype(np.intp)
+        j = v.astype(np.intp)
+        return i, j, u - i, v - j
+
+    def __call__(self, P: np.ndarray) -> np.ndarray:
+        """Bilinear interpolation at points P (..., 2) -> (...)."""
+        i, j, fu, fv = self._cell(P)
+        F = self.field
+        return ((1 - fu) * (1 - fv) * F[i, j] + fu * (1 - fv) * F[i + 1, j]
+                + (1 - fu) * fv * F[i, j + 1] + fu * fv * F[i + 1, j + 1])
+
+    def value_and_heading(self, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Field value and direction (radians) of its steepest descent at P (..., 2).
+
+        The direction comes from the gradient of the bilinear interpolant in the cell.
+        """
+        i, j, fu, fv = self._cell(P)
+        F = self.field
+        f00, f10, f01, f11 = F[i, j], F[i + 1, j], F[i, j + 1], F[i + 1, j + 1]
+        val = (1 - fu) * (1 - fv) * f00 + fu * (1 - fv) * f10 + (1 - fu) * fv * f01 + fu * fv * f11
+        gx = (1 - fv) * (f10 - f00) + fv * (f11 - f01)
+        gy = (1 - fu) * (f01 - f00) + fu * (f11 - f10)
+        return val, np.arctan2(-gy, -gx)
+
+    def descent_heading(self, P: np.ndarray) -> np.ndarray:
+        """Direction (radians) of steepest descent of the field at points P (..., 2)."""
+        return self.value_and_heading(P)[1]
+
+    def at_start_reachable(self, p) -> bool:
+        i = int(round((p[0] - self.x0) / self.h))
+        j = int(round((p[1] - self.y0) / self.h))
+        i, j = min(max(i, 0), self.nx - 1), min(max(j, 0), self.ny - 1)
+        return bool(self.reachable[max(0, i - 1):i + 2, max(0, j - 1):j + 2].any())

@@ -1,0 +1,422 @@
+"""cBOT: constrained Bayesian-optimization tree search (the paper's Algorithm 1).
+
+The tree is rooted at the start state; each iteration works at one node:
+
+1. **Planning window** (eq. 8): controls are velocity commands ``u = (v, omega)``
+   in the ellipse ``||(u - u_bar) / (a_max T, alpha_max T)|| <= window_scale``
+   around the node's current velocity ``u_bar`` (``T`` = ``extend_time``), so
+   every command is reachable within one extension under the acceleration
+   bounds; commands are clipped to the velocity limits. The GP works in the
+   window's normalized coordinates ``z`` (unit disc).
+2. **Samples**: ``n_samples`` space-filling points (a scrambled Sobol set,
+   randomly rotated each window) plus ``z = 0`` are rolled out with RK4
+   (vectorized) over ``lookahead_time``. Each gets the objective
+   ``J(u)`` = cost-to-go (geodesic distance to the goal, :mod:`stlplan.
+   costtogo`) from the point where the robot would come to rest after the
+   rollout, plus ``smooth_weight * ||z||^2``; and continuous constraint
+   margins ``c_k(u) <= 0``: static clearance (bounds, obstacles, moving
+   obstacles) and clearance to the time-indexed constraints (other robots).
+3. **GP models** of J and of every c_k (squared-exponential ARD kernel),
+   hyperparameters by marginal likelihood: warm-started from the previous
+   window and refined by a few L-BFGS steps every ``hyper_every`` windows;
+   the outputs share one kernel so that one Cholesky serves all of them.
+4. **CEI** (eqs. 11-13) on a dense candidate set in the window (``n_candidates``
+   Sobol points plus the samples); the best control (or, with probability
+   ``explore_prob``, a random likely-feasible one) is rolled out (eq. 15) and
+   the extension segment is checked against the STL obstacle specification
+   ``AND_o G(dist(p, o) > d_min)`` and the time-indexed constraints
+   ``G[t_s,t_e](||p - q(t)||_inf > d)``, with a between-samples margin. If it
+   holds, the tree grows and the search continues from the new node, else
+   from a random valid node of the tree.
+5. **Goal**: a node counts when braking from it (max deceleration) ends at rest
+   inside the goal region, collision-free, and the parked robot stays clear of
+   every constraint afterwards. The returned trajectory ends at rest there.
+
+Time is part of the search state (every node has a time on the ``dt`` grid)
+so slowing down and waiting (``v_min = 0``) are possible.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..constraints import ConstraintSet
+from ..costtogo import CostToGo
+from ..dynamics import rollout_commands
+from ..geometry import World
+from ..gp import GaussianProcess, best_feasible, constrained_ei, probability_of_feasibility, single_threaded_blas
+from ..result import Status
+from ..scenario import Robot, Scenario, Unicycle
+from .base import Deadline, LowLevelPlan, LowLevelPlanner, register
+
+__all__ = ["CBOTParams", "CBOTPlanner"]
+
+
+@dataclass(frozen=True)
+class CBOTParams:
+    """Parameters of cBOT (defaults tuned by ``bench/bench_single.py``, see bench/RESULTS.md).
+
+    Attributes
+    ----------
+    n_samples : int
+        p, controls sampled and rolled out per window (plus ``z = 0``).
+    n_candidates : int
+        Size of the dense candidate set on which CEI is maximized.
+    extend_time : float
+        Seconds of each tree extension (Delta t of eq. 15).
+    lookahead_time : float
+        Seconds each sample is rolled out to evaluate J and c_k.
+    window_scale : float
+        Window radius d in units of the reachable change (a_max T, alpha_max T).
+    lengthscale, noise_var : float
+        Start hyperparameters of the SE-ARD kernel (normalized window units).
+    hyper_every, hyper_iters : int
+        Every ``hyper_every`` windows, ``hyper_iters`` L-BFGS steps on the
+        marginal likelihood, warm-started from the previous fit.
+    explore_prob : float
+        Share of exploratory choices (a random likely-feasible candidate).
+    smooth_weight : float
+        Weight of ``||z||^2`` in J (penalizes control changes: smoothness).
+    heading_weight : float
+        Weight (m) of ``1 - cos`` of the angle between the heading and the
+        field's descent direction at the rollout's end (a unicycle must face
+        where it goes); faded out within 0.5 m of the goal.
+    length_weight : float
+        Weight of the distance travelled along the rollout (and its braking)
+        in J; below 1 it never slows straight progress, above 0 it makes
+        turning on the spot cheaper than wide arcs (shorter paths).
+    margin : float
+        Extra clearance (m) demanded beyond ``epsilon`` and the between-samples margin.
+    max_fails : int
+        Failed extensions after which a node is no longer a valid parent.
+    max_nodes : int
+        Tree size at which the search gives up (``failed``).
+    field_resolution : float or None
+        Cell size of the cost-to-go grid (None: automatic).
+    """
+
+    n_samples: int = 10
+    n_candidates: int = 128
+    extend_time: float = 1.0
+    lookahead_time: float = 2.0
+    window_scale: float = 1.0
+    lengthscale: float = 0.6
+    noise_var: float = 1e-4
+    hyper_every: int = 5
+    hyper_iters: int = 3
+    explore_prob: float = 0.05
+    smooth_weight: float = 0.02
+    heading_weight: float = 0.5
+    length_weight: float = 0.5
+    margin: float = 0.01
+    max_fails: int = 3
+    max_nodes: int = 20000
+    field_resolution: float | None = None
+
+
+def _unit_points(n: int, seed: int) -> np.ndarray:
+    """n space-filling points in [0, 1)^2 (scrambled Sobol)."""
+    from scipy.stats import qmc
+
+    m = int(math.ceil(math.log2(max(n, 2))))
+    return qmc.Sobol(d=2, scramble=True, seed=seed).random_base2(m)[:n]
+
+
+class _Problem:
+    """Everything fixed for one robot's query: geometry, field, limits, constraints."""
+
+    def __init__(self, robot: Robot, scenario: Scenario, constraints: ConstraintSet, P: CBOTParams):
+        if not isinstance(robot.dynamics, Unicycle):
+            raise ValueError(f"cbot plans unicycles; {robot.name} is {robot.dynamics.model}")
+        self.robot, self.sc, self.cons, self.P = robot, scenario, constraints, P
+        self.lim: Unicycle = robot.dynamics
+        self.world = World(scenario)
+        self.dt = scenario.dt
+        self.ext = max(1, int(round(P.extend_time / self.dt)))
+        self.look = max(self.ext, int(round(P.lookahead_time / self.dt)))
+        # positions are checked at samples; between two samples the footprint moves at most
+        # v_max * dt (inf-norm), so half of that is the between-samples margin
+        self.step_margin = 0.5 * self.lim.v_max * self.dt
+        self.obs_need = scenario.epsilon + P.margin + self.step_margin
+        self.field = CostToGo.for_robot(scenario, robot, margin=P.margin, resolution=P.field_resolution)
+        self.half = np.array([self.lim.a_max, self.lim.alpha_max]) * self.ext * self.dt * P.window_scale
+        self.con_margins = {}
+
+    # ---------------------------------------------------------------- evaluation
+    def static_clear(self, X: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """Clearance (bounds, obstacles, moving obstacles) of rollouts X (B,S,5) at times t (S,) -> (B,S)."""
+        B, S = X.shape[:2]
+        P = X[..., :2].reshape(-1, 2)
+        tt = np.broadcast_to(t, (B, S)).reshape(-1) if self.world.dynamic else None
+        return self.world.clearance(P, self.robot.shape, self.robot.size, tt).reshape(B, S)
+
+    def con_clear(self, X: np.ndarray, t: np.ndarray) -> np.ndarray | None:
+        if not self.cons.items:
+            return None
+        return self.cons.clearance_grid(X[..., :2], t, self.robot.shape, self.robot.size)
+
+    def con_need(self) -> float:
+        # both footprints move between samples: the other robot at most v_max_other * dt;
+        # we do not know its limit here, so use the same bound as ours (planners share limits)
+        return 2.0 * self.step_margin + self.P.margin
+
+    def stop_point(self, S: np.ndarray) -> np.ndarray:
+        """Where a robot in states S (...,5) comes to rest braking at a_max along its heading."""
+        v = S[..., 3]
+        d = v * v / (2.0 * self.lim.a_max)
+        return S[..., :2] + d[..., None] * np.stack([np.cos(S[..., 2]), np.sin(S[..., 2])], axis=-1)
+
+    def brake(self, S: np.ndarray) -> np.ndarray:
+        """Rollout braking to rest from state S (5,) -> (k+1, 5)."""
+        steps = int(math.ceil(max(S[3] / self.lim.a_max, abs(S[4]) / self.lim.alpha_max) / self.dt - 1e-9)) + 1
+        return rollout_commands(S, np.zeros((1, 2)), steps, self.dt, self.lim)[0]
+
+    def parked_ok(self, p: np.ndarray, t0: float) -> bool:
+        """Resting at p from t0 on stays clear of constraints and moving obstacles."""
+        ts = [np.array([t0])]
+        for c in self.cons.items:
+            if c.t_e >= t0:
+                ts.append(c.t[(c.t >= t0) & (c.t <= c.t_e)])
+                ts.append(np.array([max(t0, c.t_s), min(c.t_e, max(t0, c.t[-1])) if math.isfinite(c.t_e) else max(t0, c.t[-1])]))
+        for ob in self.world.dynamic:
+            ts.append(np.asarray(ob.times)[np.asarray(ob.times) >= t0])
+        t = np.unique(np.concatenate(ts))
+        P = np.broadcast_to(p, (len(t), 2))
+        if self.world.dynamic:
+            if np.min(self.world.dynamic_clearance(P, t, self.robot.shape, self.robot.size)) <= self.obs_need:
+                return False
+        if self.cons.items:
+            if np.min(self.cons.clearance(P, t, self.robot.shape, self.robot.size)) <= self.con_need():
+                return False
+        return True
+
+
+class _Tree:
+    def __init__(self, S0: np.ndarray, k0: int):
+        self.S = [S0]
+        self.k = [k0]  # time step index
+        self.parent = [-1]
+        self.seg = [None]  # states from parent (exclusive) to node (inclusive), (ext, 5)
+        self.fails = [0]
+        self.theta = [None]
+
+    def add(self, S, k, parent, seg, theta):
+        self.S.append(S)
+        self.k.append(k)
+        self.parent.append(parent)
+        self.seg.append(seg)
+        self.fails.append(0)
+        self.theta.append(theta)
+        return len(self.S) - 1
+
+    def __len__(self):
+        return len(self.S)
+
+    def path_states(self, i: int) -> np.ndarray:
+        segs = []
+        while i > 0:
+            segs.append(self.seg[i])
+            i = self.parent[i]
+        segs.append(self.S[0][None])
+        return np.concatenate(segs[::-1], axis=0)
+
+
+@register("cbot", params=CBOTParams, summary="cBOT: constrained Bayesian-optimization tree search (one robot)")
+class CBOTPlanner(LowLevelPlanner):
+    """cBOT: constrained Bayesian-optimization tree search (one robot)."""
+
+    def plan(self, robot: Robot, scenario: Scenario, constraints: ConstraintSet | None = None, *,
+             seed: int = 0, deadline: Deadline | float | None = None) -> LowLevelPlan:
+        """Plan one robot under time-indexed ``constraints``; see the module docstring."""
+        if not isinstance(deadline, Deadline):
+            deadline = Deadline(deadline)
+        with single_threaded_blas():
+            return self._plan(robot, scenario, constraints or ConstraintSet(), seed, deadline)
+
+    def _plan(self, robot, scenario, cons, seed, deadline) -> LowLevelPlan:
+        P: CBOTParams = self.params
+        rng = np.random.default_rng(seed)
+        pb = _Problem(robot, scenario, cons, P)
+        dt, ext, look = pb.dt, pb.ext, pb.look
+        lim = pb.lim
+        horizon_k = int(math.floor(scenario.horizon / dt + 1e-9))
+        k0 = int(math.ceil(robot.start_time / dt - 1e-9))
+        S0 = np.array([robot.start[0], robot.start[1], robot.start[2], 0.0, 0.0])
+        stats = {"samples": 0, "expansions": 0, "gp_fits": 0, "failures": 0, "tree_nodes": 1}
+
+        def done(status, msg="", states=None):
+            stats["tree_nodes"] = len(tree)
+            stats["time_s"] = deadline.elapsed()
+            if states is None:
+                return LowLevelPlan(status, stats=stats, message=msg)
+            t = dt * np.arange(len(states))
+            return LowLevelPlan(status, t, states, stats=stats, message=msg)
+
+        tree = _Tree(S0, k0)
+        # the robot holds its start until start_time: that stretch must be clear too
+        if k0 > 0:
+            hold = np.broadcast_to(S0, (k0 + 1, 5))[None]
+            th = dt * np.arange(k0 + 1)
+            if np.min(pb.static_clear(hold, th)) <= pb.obs_need - pb.step_margin:
+                return done(Status.FAILED, "start blocked before start_time")
+            cc = pb.con_clear(hold, th)
+            if cc is not None and np.min(cc) <= pb.con_need():
+                return done(Status.FAILED, "start blocked by a constraint before start_time")
+
+        Ubase = _unit_points(P.n_samples, seed)
+        Ucand = _unit_points(P.n_candidates, seed + 1)
+        vlo = np.array([lim.v_min, -lim.omega_max])
+        vhi = np.array([lim.v_max, lim.omega_max])
+        tk_look = dt * np.arange(look + 1)
+        theta = np.log(np.r_[P.lengthscale, P.lengthscale, 1.0, P.noise_var])
+        it = 0
+        cur = 0
+
+        def goal_reached(i: int):
+            S = tree.S[i]
+            if np.max(np.abs(pb.stop_point(S) - robot.goal_xy)) > scenario.goal_radius + 0.5 * lim.v_max * dt + 0.2:
+                return None  # braking cannot end inside the goal region: skip the rollout
+            br = pb.brake(S)
+            end = br[-1, :2]
+            if np.max(np.abs(end - robot.goal_xy)) > scenario.goal_radius - 1e-6:
+                return None
+            kk = tree.k[i] + len(br) - 1
+            if kk > horizon_k:
+                return None
+            tb = dt * (tree.k[i] + np.arange(len(br)))
+            if np.min(pb.static_clear(br[None], tb)) <= pb.obs_need:
+                return None
+            cc = pb.con_clear(br[None], tb)
+            if cc is not None and np.min(cc) <= pb.con_need():
+                return None
+            if not pb.parked_ok(end, tb[-1]):
+                return None
+            return br
+
+        if (br := goal_reached(0)) is not None:
+            states = np.concatenate([np.broadcast_to(S0, (k0 + 1, 5)), br[1:]])
+            return done(Status.SOLVED, states=states)
+
+        while True:
+            if deadline.expired():
+                return done(Status.TIMEOUT, "time limit reached")
+            if len(tree) >= P.max_nodes:
+                return done(Status.FAILED, f"tree reached max_nodes={P.max_nodes}")
+            it += 1
+            S = tree.S[cur]
+            kc = tree.k[cur]
+            if kc + ext > horizon_k:
+                tree.fails[cur] = P.max_fails
+                cur = self._random_parent(tree, rng, horizon_k - ext, P.max_fails)
+                if cur < 0:
+                    return done(Status.FAILED, "no node left that can be extended within the horizon")
+                continue
+            # 1. window (eq. 8) intersected with the velocity limits, and samples in it; the GP sees
+            #    coordinates z in [-1, 1]^2 of the window's bounding box
+            ubar = S[3:5]
+            lo = np.maximum(vlo, ubar - pb.half)
+            hi = np.minimum(vhi, ubar + pb.half)
+            span = np.maximum(hi - lo, 1e-9)
+            shift = rng.random(2)
+
+            def window(U):
+                cmd = lo + ((U + shift) % 1.0) * span
+                inside = np.sum(((cmd - ubar) / pb.half) ** 2, axis=1) <= 1.0 + 1e-9
+                return cmd[inside]
+
+            cmd = np.vstack([ubar[None], window(Ubase)])
+            Z = 2.0 * (cmd - lo) / span - 1.0
+            X = rollout_commands(S, cmd, look, dt, lim)
+            stats["samples"] += len(Z)
+            tk = dt * kc + tk_look
+            J, C = self._evaluate(pb, X, tk, Z)
+            # 2. GP models and CEI on the dense set
+            gp = GaussianProcess(normalize_y=True)
+            Y = np.column_stack([J, C])
+            if P.hyper_every > 0 and it % P.hyper_every == 1:
+                gp.fit(Z, Y, optimize="lbfgs", warm_start=theta, max_iter=P.hyper_iters)
+            else:
+                gp.fit(Z, Y, warm_start=theta)
+            theta = gp.theta_
+            stats["gp_fits"] += 1
+            cmd_all = np.vstack([cmd, window(Ucand)])
+            Zall = 2.0 * (cmd_all - lo) / span - 1.0
+            mu, sd = gp.predict(Zall, return_std=True)
+            best = best_feasible(J, C)
+            acq = constrained_ei(mu[:, 0], sd[:, 0], mu[:, 1:], sd[:, 1:], best)
+            pick = int(np.argmax(acq))
+            # 3. roll out the chosen control; keep it when it is truly feasible and no worse than the
+            #    incumbent (the best feasible sample), otherwise take the incumbent: the GP proposes,
+            #    the rollout decides
+            explore = rng.random() < P.explore_prob
+            if explore:
+                pof = probability_of_feasibility(mu[:, 1:], sd[:, 1:])
+                okc = np.flatnonzero(pof > 0.5)
+                pick = int(rng.choice(okc)) if len(okc) else int(np.argmax(acq))
+            if pick < len(Z):
+                Xs, Js, Cs = X[pick], J[pick], C[pick]
+            else:
+                Xs = rollout_commands(S, cmd_all[pick][None], look, dt, lim)
+                Js, Cs = self._evaluate(pb, Xs, tk, Zall[pick][None])
+                Xs, Js, Cs = Xs[0], Js[0], Cs[0]
+                stats["samples"] += 1
+            feas = np.flatnonzero(np.all(C <= 0, axis=1))
+            if not np.all(Cs <= 0) or (not explore and len(feas) and Js > J[feas].min()):
+                if len(feas):
+                    j = int(feas[np.argmin(J[feas])])
+                    Xs = X[j]
+            seg = Xs[1:ext + 1]
+            tseg = tk[1:ext + 1]
+            ok = np.min(pb.static_clear(seg[None], tseg)) > pb.obs_need
+            if ok:
+                cc = pb.con_clear(seg[None], tseg)
+                ok = cc is None or np.min(cc) > pb.con_need()
+            if not ok:
+                stats["failures"] += 1
+                tree.fails[cur] += 1
+                cur = self._random_parent(tree, rng, horizon_k - ext, P.max_fails)
+                if cur < 0:
+                    return done(Status.FAILED, "every node of the tree failed")
+                continue
+            new = tree.add(seg[-1].copy(), kc + ext, cur, seg.copy(), theta)
+            stats["expansions"] += 1
+            br = goal_reached(new)
+            if br is not None:
+                path = tree.path_states(new)
+                states = np.concatenate([np.broadcast_to(S0, (k0, 5)), path, br[1:]]) if k0 > 0 else \
+                    np.concatenate([path, br[1:]])
+                return done(Status.SOLVED, states=states)
+            cur = new
+
+    @staticmethod
+    def _evaluate(pb: _Problem, X: np.ndarray, tk: np.ndarray, Z: np.ndarray):
+        """Objective (B,) and constraint margins (B, K) of rollouts X (B, S, 5)."""
+        P = pb.P
+        end = X[:, -1]
+        ps = pb.stop_point(end)
+        D, desc = pb.field.value_and_heading(ps)
+        # a unicycle must face where it goes: penalize heading away from the field's descent
+        mis = 1.0 - np.cos(end[:, 2] - desc)
+        # distance travelled (rollout plus braking): progress that is not toward the goal costs
+        dxy = np.diff(X[..., :2], axis=1)
+        L = np.sum(np.hypot(dxy[..., 0], dxy[..., 1]), axis=1) + end[:, 3] ** 2 / (2.0 * pb.lim.a_max)
+        J = (D + P.length_weight * L + P.heading_weight * mis * np.minimum(D / 0.5, 1.0)
+             + P.smooth_weight * np.sum(Z * Z, axis=1))
+        cs = np.min(pb.static_clear(X[:, 1:], tk[1:]), axis=1)
+        C = [pb.obs_need - np.minimum(cs, 5.0)]
+        cc = pb.con_clear(X[:, 1:], tk[1:])
+        if cc is not None:
+            C.append(pb.con_need() - np.minimum(np.min(cc, axis=1), 5.0))
+        return J, np.column_stack(C)
+
+    @staticmethod
+    def _random_parent(tree: _Tree, rng, max_k: int, max_fails: int = 3) -> int:
+        fails = np.asarray(tree.fails)
+        ks = np.asarray(tree.k)
+        valid = np.flatnonzero((fails < max_fails) & (ks <= max_k))
+        if len(valid) == 0:
+            return -1
+        return int(rng.choice(valid))
