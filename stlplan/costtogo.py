@@ -8,7 +8,8 @@ with a 16-neighbour Dijkstra (moves (1,0), (1,1), (1,2) and their symmetries,
 so in free space it overestimates Euclidean distance by at most 2.8 %) and
 queried with bilinear interpolation. Cells blocked for the footprint carry
 the value of the nearest free cell plus the distance to it, so the field is
-continuous and still points out of obstacles.
+continuous and still points out of obstacles. Without static obstacles the
+field is the exact Euclidean distance (no grid).
 
 Examples
 --------
@@ -46,6 +47,11 @@ class CostToGo:
 
     def __init__(self, scenario: Scenario, goal, shape: str, size: float, *, margin: float = 0.0,
                  resolution: float | None = None):
+        self.goal = np.asarray(goal, float)
+        # without static obstacles the workspace is convex: the geodesic distance is Euclidean
+        self.euclidean = not scenario.obstacles
+        if self.euclidean:
+            return
         from scipy import ndimage
         from scipy.sparse import coo_matrix
         from scipy.sparse.csgraph import dijkstra
@@ -58,10 +64,16 @@ class CostToGo:
         gx = xmin + h * np.arange(nx)
         gy = ymin + h * np.arange(ny)
         X, Y = np.meshgrid(gx, gy, indexing="ij")
-        P = np.stack([X.ravel(), Y.ravel()], axis=1)
         world = World(scenario)
-        clear = world.clearance(P, shape, size).reshape(nx, ny)
-        free = clear > scenario.epsilon + margin
+        need = scenario.epsilon + margin
+        # evaluate the clearance tile by tile so that each tile only meets its nearby obstacles
+        free = np.empty((nx, ny), bool)
+        T = 24
+        for a in range(0, nx, T):
+            for b in range(0, ny, T):
+                Pt = np.stack(np.meshgrid(gx[a:a + T], gy[b:b + T], indexing="ij"), axis=-1)
+                c = world.clearance(Pt.reshape(-1, 2), shape, size, cap=need + h)
+                free[a:a + T, b:b + T] = (c > need).reshape(Pt.shape[:2])
         goal = np.asarray(goal, float)
         idx = np.arange(nx * ny).reshape(nx, ny)
         rows, cols, w = [], [], []
@@ -140,6 +152,9 @@ class CostToGo:
 
     def __call__(self, P: np.ndarray) -> np.ndarray:
         """Bilinear interpolation at points P (..., 2) -> (...)."""
+        if self.euclidean:
+            D = np.asarray(P, float) - self.goal
+            return np.hypot(D[..., 0], D[..., 1])
         i, j, fu, fv = self._cell(P)
         F = self.field
         return ((1 - fu) * (1 - fv) * F[i, j] + fu * (1 - fv) * F[i + 1, j]
@@ -150,6 +165,9 @@ class CostToGo:
 
         The direction comes from the gradient of the bilinear interpolant in the cell.
         """
+        if self.euclidean:
+            D = self.goal - np.asarray(P, float)
+            return np.hypot(D[..., 0], D[..., 1]), np.arctan2(D[..., 1], D[..., 0])
         i, j, fu, fv = self._cell(P)
         F = self.field
         f00, f10, f01, f11 = F[i, j], F[i + 1, j], F[i, j + 1], F[i + 1, j + 1]
@@ -163,6 +181,8 @@ class CostToGo:
         return self.value_and_heading(P)[1]
 
     def at_start_reachable(self, p) -> bool:
+        if self.euclidean:
+            return True
         i = int(round((p[0] - self.x0) / self.h))
         j = int(round((p[1] - self.y0) / self.h))
         i, j = min(max(i, 0), self.nx - 1), min(max(j, 0), self.ny - 1)

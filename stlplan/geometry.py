@@ -135,6 +135,8 @@ class World:
             self.poly_a = np.concatenate(A)
             self.poly_b = np.concatenate(B)
             self.poly_owner = np.concatenate(owner)
+            self.poly_lo = np.array([p.vertices().min(axis=0) for p in polys])
+            self.poly_hi = np.array([p.vertices().max(axis=0) for p in polys])
         self.dynamic = scenario.dynamic_obstacles
 
     @property
@@ -148,35 +150,62 @@ class World:
         m = np.minimum(np.minimum(P[:, 0] - b[0], b[2] - P[:, 0]), np.minimum(P[:, 1] - b[1], b[3] - P[:, 1]))
         return m - size
 
-    def obstacle_distances(self, P, shape: str) -> np.ndarray:
-        """Signed distance of points to every static obstacle -> (N, n_static)."""
+    def obstacle_distances(self, P, shape: str, *, near: float | None = None) -> np.ndarray:
+        """Signed distance of points to the static obstacles -> (N, n_static).
+
+        With ``near``, only obstacles whose bounding box lies within ``near``
+        of the points' bounding box are evaluated (the others' columns are
+        left out), which is what makes local queries in big maps cheap.
+        """
         P = np.asarray(P, float).reshape(-1, 2)
         norm = "inf" if shape == "box" else "2"
+        if near is not None and len(P):
+            plo = P.min(axis=0) - near
+            phi = P.max(axis=0) + near
+
+            def keep(lo, hi):
+                return np.all((hi >= plo) & (lo <= phi), axis=1)
+        else:
+            def keep(lo, hi):
+                return slice(None)
         cols = []
         if len(self.box_lo):
-            cols.append(box_signed_dist(P, self.box_lo, self.box_hi, norm))
+            m = keep(self.box_lo, self.box_hi)
+            cols.append(box_signed_dist(P, self.box_lo[m], self.box_hi[m], norm))
         if len(self.circ_r):
-            cols.append(circle_signed_dist(P, self.circ_c, self.circ_r, norm))
+            m = keep(self.circ_c - self.circ_r[:, None], self.circ_c + self.circ_r[:, None])
+            cols.append(circle_signed_dist(P, self.circ_c[m], self.circ_r[m], norm))
         if self.polys:
             import shapely
 
-            d = segments_signed_dist(P, self.poly_a, self.poly_b, norm)
-            per = np.full((len(P), len(self.polys)), np.inf)
-            for k in range(len(self.polys)):
-                dk = d[:, self.poly_owner == k].min(axis=1)
-                inside = shapely.contains_xy(self._shp[k], P[:, 0], P[:, 1])
-                per[:, k] = np.where(inside, -dk, dk)
-            cols.append(per)
+            m = keep(self.poly_lo, self.poly_hi)
+            ks = np.arange(len(self.polys))[m]
+            if len(ks):
+                sel = np.isin(self.poly_owner, ks)
+                d = segments_signed_dist(P, self.poly_a[sel], self.poly_b[sel], norm)
+                owner = self.poly_owner[sel]
+                per = np.full((len(P), len(ks)), np.inf)
+                for c, k in enumerate(ks):
+                    dk = d[:, owner == k].min(axis=1)
+                    inside = shapely.contains_xy(self._shp[k], P[:, 0], P[:, 1])
+                    per[:, c] = np.where(inside, -dk, dk)
+                cols.append(per)
         if not cols:
             return np.empty((len(P), 0))
         return np.concatenate(cols, axis=1)
 
-    def static_clearance(self, P, shape: str, size: float) -> np.ndarray:
-        """Footprint clearance to the nearest static obstacle (inf when none): (N,)."""
-        D = self.obstacle_distances(P, shape)
+    def static_clearance(self, P, shape: str, size: float, *, cap: float | None = None) -> np.ndarray:
+        """Footprint clearance to the nearest static obstacle: (N,).
+
+        ``inf`` when there is none; with ``cap``, obstacles farther than
+        ``cap`` are skipped and the result is ``min(clearance, cap)``.
+        """
+        D = self.obstacle_distances(P, shape, near=None if cap is None else cap + size)
         if D.shape[1] == 0:
-            return np.full(len(D), np.inf)
-        return D.min(axis=1) - size
+            out = np.full(len(D), np.inf)
+        else:
+            out = D.min(axis=1) - size
+        return out if cap is None else np.minimum(out, cap)
 
     def dynamic_clearance(self, P, t, shape: str, size: float) -> np.ndarray:
         """Footprint clearance to moving obstacles, positions P (N,2) at times t (N,)."""
@@ -201,12 +230,15 @@ class World:
             out = np.minimum(out, d - size)
         return out
 
-    def clearance(self, P, shape: str, size: float, t=None) -> np.ndarray:
-        """Min of bounds, static and (when ``t`` is given) dynamic clearance: (N,)."""
-        c = np.minimum(self.bounds_clearance(P, shape, size), self.static_clearance(P, shape, size))
+    def clearance(self, P, shape: str, size: float, t=None, *, cap: float | None = None) -> np.ndarray:
+        """Min of bounds, static and (when ``t`` is given) dynamic clearance: (N,).
+
+        ``cap`` as in :meth:`static_clearance` (values above it are clipped).
+        """
+        c = np.minimum(self.bounds_clearance(P, shape, size), self.static_clearance(P, shape, size, cap=cap))
         if t is not None and self.dynamic:
             c = np.minimum(c, self.dynamic_clearance(P, t, shape, size))
-        return c
+        return c if cap is None else np.minimum(c, cap)
 
 
 # --------------------------------------------------------------------------- shapely helpers
@@ -256,37 +288,65 @@ def _inflated_union(scenario: Scenario, shape: str, size: float):
 
 
 class _VisGraph:
+    """Visibility graph of the convex corners of the inflated obstacles.
+
+    Only *bitangent* edges are kept: a shortest path around polygons bends at
+    convex corners only, and at each bend both of its segments are tangent to
+    the obstacle (the corner's two ring neighbours lie on one side of the
+    segment's line). Dropping the other edges changes no shortest path and
+    spares most of the (expensive) segment-versus-obstacle tests.
+    """
+
+    _CHUNK = 2_000_000  # vertex pairs tested at once
+
     def __init__(self, scenario: Scenario, shape: str, size: float):
         import shapely
 
         self.union = _inflated_union(scenario, shape, size)
-        verts = []
+        verts, prevs, nexts = [], [], []
         if self.union is not None and not self.union.is_empty:
             polys = getattr(self.union, "geoms", [self.union])
             for poly in polys:
                 for ring in [poly.exterior]:  # holes cannot be on a shortest path between outside points
                     c = np.asarray(ring.coords)[:-1]
+                    if len(c) < 3:
+                        continue
                     if not ring.is_ccw:
                         c = c[::-1]
                     prev, nxt = np.roll(c, 1, axis=0), np.roll(c, -1, axis=0)
                     cross = (c[:, 0] - prev[:, 0]) * (nxt[:, 1] - c[:, 1]) - (c[:, 1] - prev[:, 1]) * (nxt[:, 0] - c[:, 0])
-                    verts.append(c[cross > 1e-12])  # convex corners only
+                    keep = cross > 1e-12  # convex corners only
+                    verts.append(c[keep])
+                    prevs.append(prev[keep])
+                    nexts.append(nxt[keep])
         self.V = np.concatenate(verts) if verts else np.empty((0, 2))
+        self.Vprev = np.concatenate(prevs) if prevs else np.empty((0, 2))
+        self.Vnext = np.concatenate(nexts) if nexts else np.empty((0, 2))
         b = np.asarray(scenario.bounds, float)
         inside = (self.V[:, 0] > b[0] + size) & (self.V[:, 0] < b[2] - size) & \
                  (self.V[:, 1] > b[1] + size) & (self.V[:, 1] < b[3] - size)
-        self.V = self.V[inside]
+        self.V, self.Vprev, self.Vnext = self.V[inside], self.Vprev[inside], self.Vnext[inside]
+        ua, ub = self.Vprev - self.V, self.Vnext - self.V  # unit vectors to the ring neighbours
+        self._ua = ua / np.maximum(np.hypot(ua[:, 0], ua[:, 1]), 1e-300)[:, None]
+        self._ub = ub / np.maximum(np.hypot(ub[:, 0], ub[:, 1]), 1e-300)[:, None]
         self.shrunk = None
         if self.union is not None and not self.union.is_empty:
             self.shrunk = self.union.buffer(-1e-7)
             self.tree = shapely.STRtree(list(getattr(self.shrunk, "geoms", [self.shrunk])))
-        n = len(self.V)
-        self.W = self._edges(self.V, self.V, symmetric=True) if n else np.zeros((0, 0))
+        self._edges_vv()
+
+    def _tangent(self, idx: np.ndarray, D: np.ndarray) -> np.ndarray:
+        """Whether the line through corner ``V[idx]`` along ``D`` (k,2) supports the obstacle there."""
+        a = self._ua[idx]
+        b = self._ub[idx]
+        ca = D[:, 0] * a[:, 1] - D[:, 1] * a[:, 0]
+        cb = D[:, 0] * b[:, 1] - D[:, 1] * b[:, 0]
+        return ca * cb >= -1e-9 * (D[:, 0] * D[:, 0] + D[:, 1] * D[:, 1])
 
     def _visible(self, A, B):
         import shapely
 
-        if self.shrunk is None:
+        if self.shrunk is None or len(A) == 0:
             return np.ones(len(A), bool)
         lines = shapely.linestrings(np.stack([A, B], axis=1))
         hit = self.tree.query(lines, predicate="intersects")
@@ -294,42 +354,63 @@ class _VisGraph:
         vis[np.unique(hit[0])] = False
         return vis
 
-    def _edges(self, A, B, symmetric=False):
-        n, m = len(A), len(B)
-        if symmetric:
-            I, J = np.triu_indices(n, k=1)
-        else:
-            I, J = np.meshgrid(np.arange(n), np.arange(m), indexing="ij")
-            I, J = I.ravel(), J.ravel()
-        W = np.full((n, m), np.inf)
-        if len(I):
-            vis = self._visible(A[I], B[J])
-            d = np.hypot(*(A[I] - B[J]).T)
-            W[I[vis], J[vis]] = d[vis]
-            if symmetric:
-                W[J[vis], I[vis]] = d[vis]
-        return W
+    def _edges_vv(self) -> None:
+        n = len(self.V)
+        I_all, J_all, W_all = [], [], []
+        if n > 1:
+            rows_per_chunk = max(1, self._CHUNK // n)
+            for r0 in range(0, n, rows_per_chunk):
+                r1 = min(n, r0 + rows_per_chunk)
+                I, J = np.meshgrid(np.arange(r0, r1), np.arange(n), indexing="ij")
+                I, J = I.ravel(), J.ravel()
+                m = J > I
+                I, J = I[m], J[m]
+                D = self.V[J] - self.V[I]
+                ok = self._tangent(I, D)
+                I, J, D = I[ok], J[ok], D[ok]
+                ok = self._tangent(J, -D)
+                I, J, D = I[ok], J[ok], D[ok]
+                vis = self._visible(self.V[I], self.V[J])
+                I_all.append(I[vis])
+                J_all.append(J[vis])
+                W_all.append(np.hypot(D[vis, 0], D[vis, 1]))
+        self.EI = np.concatenate(I_all) if I_all else np.empty(0, int)
+        self.EJ = np.concatenate(J_all) if J_all else np.empty(0, int)
+        self.EW = np.concatenate(W_all) if W_all else np.empty(0)
+
+    def _point_edges(self, p: np.ndarray):
+        """Visible bitangent edges from the free point ``p`` to the corners: (indices, lengths)."""
+        n = len(self.V)
+        idx = np.arange(n)
+        D = p[None, :] - self.V
+        ok = self._tangent(idx, D)
+        idx = idx[ok]
+        vis = self._visible(np.broadcast_to(p, (len(idx), 2)), self.V[idx])
+        idx = idx[vis]
+        return idx, np.hypot(*(self.V[idx] - p[None, :]).T)
 
     def shortest(self, s, g) -> float:
+        from scipy.sparse import coo_matrix
         from scipy.sparse.csgraph import dijkstra
 
         s, g = np.asarray(s, float), np.asarray(g, float)
+        straight = float(np.hypot(*(g - s)))
         if self._visible(s[None], g[None])[0]:
-            return float(np.hypot(*(g - s)))
+            return straight
         n = len(self.V)
         if n == 0:
-            return float(np.hypot(*(g - s)))
-        ws = self._edges(s[None], self.V)[0]
-        wg = self._edges(g[None], self.V)[0]
-        M = np.full((n + 2, n + 2), np.inf)
-        M[:n, :n] = self.W
-        M[n, :n] = ws
-        M[:n, n] = ws
-        M[n + 1, :n] = wg
-        M[:n, n + 1] = wg
-        M[~np.isfinite(M)] = 0.0  # csgraph: 0 = no edge
+            return straight
+        si, sw = self._point_edges(s)
+        gi, gw = self._point_edges(g)
+        if len(si) == 0 or len(gi) == 0:
+            return straight
+        rows = np.concatenate([self.EI, np.full(len(si), n), np.full(len(gi), n + 1)])
+        cols = np.concatenate([self.EJ, si, gi])
+        w = np.concatenate([self.EW, sw, gw])
+        w = np.maximum(w, 1e-300)  # csgraph: explicit zeros would not be edges
+        M = coo_matrix((w, (rows, cols)), shape=(n + 2, n + 2)).tocsr()
         d = dijkstra(M, directed=False, indices=n)[n + 1]
-        return float(d) if np.isfinite(d) else float(np.hypot(*(g - s)))
+        return float(d) if np.isfinite(d) else straight
 
 
 _VG_CACHE: dict = {}

@@ -100,7 +100,7 @@ class CBOTParams:
 
     n_samples: int = 10
     n_candidates: int = 128
-    extend_time: float = 1.0
+    extend_time: float = 1.5
     lookahead_time: float = 2.0
     window_scale: float = 1.0
     lengthscale: float = 0.6
@@ -143,7 +143,7 @@ class _Problem:
         self.obs_need = scenario.epsilon + P.margin + self.step_margin
         self.field = CostToGo.for_robot(scenario, robot, margin=P.margin, resolution=P.field_resolution)
         self.half = np.array([self.lim.a_max, self.lim.alpha_max]) * self.ext * self.dt * P.window_scale
-        self.con_margins = {}
+        self.cap = 5.0  # clearances above this are all "far": the GPs see them clipped
 
     # ---------------------------------------------------------------- evaluation
     def static_clear(self, X: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -151,7 +151,7 @@ class _Problem:
         B, S = X.shape[:2]
         P = X[..., :2].reshape(-1, 2)
         tt = np.broadcast_to(t, (B, S)).reshape(-1) if self.world.dynamic else None
-        return self.world.clearance(P, self.robot.shape, self.robot.size, tt).reshape(B, S)
+        return self.world.clearance(P, self.robot.shape, self.robot.size, tt, cap=self.cap).reshape(B, S)
 
     def con_clear(self, X: np.ndarray, t: np.ndarray) -> np.ndarray | None:
         if not self.cons.items:
@@ -406,10 +406,10 @@ class CBOTPlanner(LowLevelPlanner):
         J = (D + P.length_weight * L + P.heading_weight * mis * np.minimum(D / 0.5, 1.0)
              + P.smooth_weight * np.sum(Z * Z, axis=1))
         cs = np.min(pb.static_clear(X[:, 1:], tk[1:]), axis=1)
-        C = [pb.obs_need - np.minimum(cs, 5.0)]
+        C = [pb.obs_need - cs]
         cc = pb.con_clear(X[:, 1:], tk[1:])
         if cc is not None:
-            C.append(pb.con_need() - np.minimum(np.min(cc, axis=1), 5.0))
+            C.append(pb.con_need() - np.minimum(np.min(cc, axis=1), pb.cap))
         return J, np.column_stack(C)
 
     @staticmethod
