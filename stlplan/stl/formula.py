@@ -289,8 +289,14 @@ class Predicate(Formula):
         raise SpecError(f"Predicate.of: unknown comparison {op!r} (use >=, >, <=, <)")
 
     def _text(self) -> str:
+        # Written as 'terms >= -const', or as '(-terms) <= const' when the
+        # first coefficient is negative; both parse back to the same floats
+        # because negation is exact.
+        flip = bool(self.coeffs) and self.coeffs[0][1] < 0
+        sign = -1.0 if flip else 1.0
         parts: list[str] = []
         for i, (sig, c) in enumerate(self.coeffs):
+            c = sign * c
             mag = abs(c)
             body = str(sig) if mag == 1.0 else f"{_fmt_num(mag)}*{sig}"
             if i == 0:
@@ -298,6 +304,8 @@ class Predicate(Formula):
             else:
                 parts.append(f"+ {body}" if c > 0 else f"- {body}")
         lhs = " ".join(parts) if parts else "0"
+        if flip:
+            return f"{lhs} <= {_fmt_num(self.const)}"
         return f"{lhs} >= {_fmt_num(-self.const + 0.0)}"
 
 

@@ -71,6 +71,14 @@ class _Tok:
     pos: int  # 0-based offset into the text
 
 
+class _ParseError(SpecError):
+    """Syntax error at a known offset (used to pick the furthest error)."""
+
+    def __init__(self, message: str, pos: int) -> None:
+        super().__init__(message)
+        self.pos = pos
+
+
 class _Linear:
     """Linear expression ``sum coef * signal + const`` while parsing."""
 
@@ -102,8 +110,6 @@ class _Parser:
         self.text = text
         self.toks = self._lex(text)
         self.i = 0
-        # furthest error seen while backtracking: (pos, message)
-        self.best: tuple[int, str] | None = None
 
     # -- lexing --------------------------------------------------------------
 
@@ -136,15 +142,21 @@ class _Parser:
     def tok(self) -> _Tok:
         return self.toks[self.i]
 
-    def peek(self, k: int = 1) -> _Tok:
-        return self.toks[min(self.i + k, len(self.toks) - 1)]
-
     def fail(self, expected: str, tok: _Tok | None = None) -> NoReturn:
         tok = tok or self.tok
-        raise SpecError(f"spec: {self._where(tok.pos)}: expected {expected} but found {_describe(tok)}")
+        self.fail_at(tok, f"expected {expected} but found {_describe(tok)}")
 
     def fail_at(self, tok: _Tok, message: str) -> NoReturn:
-        raise SpecError(f"spec: {self._where(tok.pos)}: {message}")
+        raise _ParseError(f"spec: {self._where(tok.pos)}: {message}", tok.pos)
+
+    def build(self, tok: _Tok, make: Callable[[], _T]) -> _T:
+        """Call a formula constructor; report its SpecError at ``tok``."""
+        try:
+            return make()
+        except _ParseError:
+            raise
+        except SpecError as exc:
+            self.fail_at(tok, str(exc))
 
     def at(self, *texts: str) -> bool:
         t = self.tok
@@ -156,21 +168,6 @@ class _Parser:
         t = self.tok
         self.i += 1
         return t
-
-    def attempt(self, fn: Callable[[], _T]) -> tuple[bool, _T | None]:
-        """Run ``fn``; on failure rewind, remember the error and report False."""
-        start = self.i
-        try:
-            return True, fn()
-        except SpecError as exc:
-            pos = self.toks[self.i].pos if self.i < len(self.toks) else len(self.text)
-            pos = max(pos, self._err_pos)
-            if self.best is None or pos >= self.best[0]:
-                self.best = (pos, str(exc))
-            self.i = start
-            return False, None
-
-    _err_pos = 0
 
     # -- formula levels ------------------------------------------------------
 
@@ -263,19 +260,18 @@ class _Parser:
         if self.at("("):
             # '(' opens either an arithmetic sub-expression of a predicate,
             # e.g. '(x(r0) + 1) > 2', or a parenthesized formula.  Try the
-            # predicate first; a predicate that parses means the same thing
-            # as the formula reading whenever both succeed.
-            self.best = None
-            ok, pred = self.attempt(self.predicate)
-            if ok:
-                return pred  # type: ignore[return-value]
-            saved = self.best
-            ok, inner = self.attempt(self.paren_formula)
-            if ok:
-                return inner  # type: ignore[return-value]
-            # both readings failed: report the one that got further
-            best = self.best if saved is None or self.best[0] >= saved[0] else saved
-            raise SpecError(best[1])
+            # predicate first: whenever both readings succeed they mean the
+            # same thing.  If both fail, report the one that got further.
+            start = self.i
+            try:
+                return self.predicate()
+            except _ParseError as exc:
+                first = exc
+            self.i = start
+            try:
+                return self.paren_formula()
+            except _ParseError as exc:
+                raise (first if first.pos > exc.pos else exc) from None
         return self.predicate()
 
     def paren_formula(self) -> Formula:
@@ -287,6 +283,7 @@ class _Parser:
     # -- predicates ----------------------------------------------------------
 
     def predicate(self) -> Predicate:
+        start = self.tok
         lhs = self.expr()
         if self.tok.kind == "op" and self.tok.text in _COMPARISONS:
             op = self.tok.text
@@ -295,12 +292,7 @@ class _Parser:
             diff = lhs.plus(rhs, -1.0) if op in (">=", ">") else rhs.plus(lhs, -1.0)
         else:
             diff = lhs
-        for sig, c in diff.terms.items():
-            if not math.isfinite(c):
-                self.fail_at(self.tok, f"coefficient of {sig} is not finite")
-        if not math.isfinite(diff.const):
-            self.fail_at(self.tok, "constant term of the predicate is not finite")
-        return Predicate(tuple(diff.terms.items()), diff.const)
+        return self.build(start, lambda: Predicate(tuple(diff.terms.items()), diff.const))
 
     def expr(self) -> _Linear:
         acc = self.term()
@@ -361,7 +353,7 @@ class _Parser:
                     continue
                 break
         self.expect(")")
-        return Signal(name.text, tuple(args))
+        return self.build(name, lambda: Signal(name.text, tuple(args)))
 
     def arg(self) -> object:
         t = self.tok
@@ -402,14 +394,9 @@ def parse(text: str) -> Formula:
     """
     if not isinstance(text, str):
         raise SpecError(f"spec: expected a string, got {type(text).__name__}")
-    parser = _Parser(text)
     try:
-        return parser.parse()
+        return _Parser(text).parse()
     except RecursionError:
         raise SpecError("spec: formula is nested too deeply") from None
     except SpecError as exc:
-        msg = str(exc)
-        if not msg.startswith("spec:"):
-            # errors raised by the formula constructors (e.g. bad signal args)
-            msg = f"spec: {parser._where(parser.tok.pos)}: {msg}"
-        raise SpecError(msg) from None
+        raise SpecError(str(exc)) from None
