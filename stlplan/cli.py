@@ -1,0 +1,544 @@
+"""The ``stlplan`` command line.
+
+Subcommands: ``solve``, ``planners``, ``verify``, ``validate``, ``scenario
+make|show``, ``plot``, ``animate``, ``demo``. Run ``stlplan COMMAND --help``
+for each one's options and examples.
+
+Exit codes: 0 success; 1 the plan was not found or not verified; 2 bad input
+(unreadable or invalid scenario/result, unknown planner or parameter,
+unwritable output), always as ONE line ``stlplan: error: <message>`` on
+stderr; 3 an unexpected internal error (one line; ``--debug`` shows the
+traceback). Outputs are written atomically: on any error nothing is left
+half-written.
+
+Heavy modules (numpy-based planners, matplotlib) are imported inside the
+subcommands, so ``stlplan --help`` is quick.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+__all__ = ["main", "build_parser", "parse_param", "CLIError"]
+
+PROG = "stlplan"
+
+EXIT_OK, EXIT_FAIL, EXIT_INPUT, EXIT_INTERNAL = 0, 1, 2, 3
+
+
+class CLIError(Exception):
+    """Bad command-line input: printed as one line, exit code 2."""
+
+
+# --------------------------------------------------------------------------- small helpers
+def _out(msg: str = "") -> None:
+    print(msg, file=sys.stdout, flush=True)
+
+
+def _warn(msg: str) -> None:
+    print(f"{PROG}: warning: {msg}", file=sys.stderr, flush=True)
+
+
+def _one_line(msg: str) -> str:
+    return " ".join(str(msg).split()) or "(no message)"
+
+
+def _os_message(e: OSError) -> str:
+    if e.filename is not None and e.strerror:
+        return f"{e.filename}: {e.strerror}"
+    return str(e)
+
+
+def parse_param(text: str) -> tuple[str, object]:
+    """``key=value`` -> (key, value); the value is read as JSON (``0.3``, ``true``,
+    ``null``, ``"x"``, ``[1, 2]``) and kept as a plain string when it is not JSON."""
+    key, sep, raw = text.partition("=")
+    key = key.strip()
+    if not sep or not key or not key.replace("_", "a").isalnum():
+        raise CLIError(f"--param {text!r}: expected key=value (e.g. window_radius=0.3)")
+    try:
+        val = json.loads(raw)
+    except json.JSONDecodeError:
+        val = raw
+    return key, val
+
+
+def _check_output(path: str | Path, suffixes: tuple[str, ...] | None = None) -> Path:
+    """Fail early (before planning or drawing) on an output path that cannot work."""
+    p = Path(path)
+    if p.is_dir():
+        raise CLIError(f"{p}: is a directory (give a file name)")
+    if suffixes is not None and p.suffix.lower() not in suffixes:
+        raise CLIError(f"{p}: unsupported output type {p.suffix or '(none)'!r} (use {', '.join(suffixes)})")
+    return p
+
+
+def _load_scenario(path, *, semantic=True):
+    from .scenario import load_scenario
+
+    return load_scenario(path, semantic=semantic)
+
+
+def _load_result(path):
+    from .result import load_result
+
+    return load_result(path)
+
+
+def _optional(module: str):
+    """Import ``stlplan.<module>``; a missing one is a clear one-line error, not a crash."""
+    import importlib
+
+    try:
+        return importlib.import_module(f"{__package__}.{module}")
+    except ModuleNotFoundError as e:
+        if e.name != f"{__package__}.{module}":
+            raise
+        raise CLIError(f"stlplan.{module} is not available in this installation") from None
+
+
+def _scenario_line(sc) -> str:
+    n, m = sc.n_robots, len(sc.obstacles)
+    s = f"{sc.name} ({n} robot{'s' * (n != 1)}, {m} obstacle{'s' * (m != 1)}"
+    if sc.dynamic_obstacles:
+        k = len(sc.dynamic_obstacles)
+        s += f", {k} moving obstacle{'s' * (k != 1)}"
+    return s + ")"
+
+
+def _total_length(res) -> float:
+    tot = res.metrics.get("path_length_total")
+    if tot is None:
+        tot = sum(tr.path_length() for tr in res.trajectories)
+    return float(tot)
+
+
+# --------------------------------------------------------------------------- subcommands
+def cmd_solve(args) -> int:
+    from .planners.base import make_planner
+    from .result import Status
+
+    sc = _load_scenario(args.scenario)
+    out = _check_output(args.output)
+    params = dict(parse_param(p) for p in (args.param or []))
+    try:
+        planner = make_planner(args.planner, **params)
+    except (ValueError, TypeError) as e:
+        raise CLIError(str(e)) from None
+    if args.time_limit is not None and not args.time_limit > 0:
+        raise CLIError("--time-limit must be > 0")
+    res = planner.solve(sc, seed=args.seed, time_limit=args.time_limit)
+    from .result import save_result
+
+    save_result(res, out)
+    line = f"{res.status.value}: {sc.name} by {res.planner} in {res.runtime_s:.3f} s"
+    if res.status == Status.SOLVED:
+        line += f", total path length {_total_length(res):.3f} m"
+    if res.message:
+        line += f" ({_one_line(res.message)})"
+    _out(f"{line} -> {out}")
+    if res.status == Status.INVALID_INPUT:
+        print(f"{PROG}: error: {_one_line(res.message)}", file=sys.stderr)
+        return EXIT_INPUT
+    if res.status != Status.SOLVED:
+        return EXIT_FAIL
+    if args.verify:
+        rep = _optional("verify").verify(sc, res)
+        for ln in rep.summary_lines():
+            _out(ln)
+        return EXIT_OK if rep.success else EXIT_FAIL
+    return EXIT_OK
+
+
+def cmd_planners(args) -> int:
+    from .planners.base import make_planner, planner_info
+
+    info = planner_info()
+    if not info:
+        _out("no planners registered")
+        return EXIT_OK
+    w = max(len("NAME"), *(len(n) for n, _ in info))
+    _out(f"{'NAME':<{w}}  SUMMARY")
+    for name, summary in info:
+        _out(f"{name:<{w}}  {_one_line(summary) if summary else '-'}")
+        if args.params:
+            try:
+                pd = make_planner(name).params_dict()
+            except Exception as e:  # a planner that cannot be built still gets listed
+                _out(f"{'':<{w}}    (parameters unavailable: {_one_line(e)})")
+                continue
+            for k, v in pd.items():
+                _out(f"{'':<{w}}    --param {k}={json.dumps(v, default=str)}")
+    return EXIT_OK
+
+
+def cmd_verify(args) -> int:
+    sc = _load_scenario(args.scenario)
+    res = _load_result(args.result)
+    rep = _optional("verify").verify(sc, res)
+    if args.json:
+        from .io import to_jsonable
+
+        _out(json.dumps(to_jsonable(rep.to_dict()), indent=1))
+    else:
+        for ln in rep.summary_lines():
+            _out(ln)
+    return EXIT_OK if rep.success else EXIT_FAIL
+
+
+def cmd_validate(args) -> int:
+    sc = _load_scenario(args.scenario)
+    _out(f"ok: {_scenario_line(sc)}")
+    return EXIT_OK
+
+
+def _call_flexibly(fn, first, **kw):
+    """``fn(first, **kw)`` passing only the keywords ``fn`` accepts (envs' signatures may vary)."""
+    import inspect
+
+    try:
+        sig = inspect.signature(fn)
+    except (TypeError, ValueError):
+        return fn(first, **kw)
+    if not any(p.kind is p.VAR_KEYWORD for p in sig.parameters.values()):
+        kw = {k: v for k, v in kw.items() if k in sig.parameters}
+    return fn(first, **kw)
+
+
+def cmd_scenario_make(args) -> int:
+    envs = _optional("envs")
+    from .scenario import Scenario, save_scenario, scenario_to_dict
+
+    names = list(getattr(envs, "ENV_NAMES", []))
+    if names and args.env not in names:
+        raise CLIError(f"--env: unknown environment {args.env!r} (known: {', '.join(names)})")
+    if args.robots is not None and args.robots < 1:
+        raise CLIError("--robots must be >= 1")
+    out = _check_output(args.output) if args.output else None
+    from .errors import StlplanError
+
+    opts = dict(parse_param(p) for p in (args.option or []))
+    if args.query and not hasattr(envs, "make_query"):
+        raise CLIError("--query: this version of stlplan.envs has no make_query")
+    try:
+        if args.query:
+            sc = _call_flexibly(envs.make_query, args.env, seed=args.seed, **opts)
+        else:
+            sc = _call_flexibly(envs.make_env, args.env, n_robots=args.robots, seed=args.seed, **opts)
+    except StlplanError:
+        raise
+    except (ValueError, KeyError) as e:  # e.g. an unknown environment or too many robots
+        raise CLIError(f"scenario make: {_one_line(e)}") from None
+    except TypeError as e:  # an unknown --option name
+        if not opts:
+            raise
+        raise CLIError(f"scenario make: {_one_line(e)}") from None
+    if isinstance(sc, tuple):  # a query may come with extra data; the scenario is the first item
+        sc = next((x for x in sc if isinstance(x, Scenario)), sc[0])
+    if args.name:
+        from dataclasses import replace
+
+        sc = replace(sc, name=args.name)
+    if out is None:
+        from .io import to_jsonable
+
+        _out(json.dumps(to_jsonable(scenario_to_dict(sc)), indent=1))
+    else:
+        save_scenario(sc, out)
+        _out(f"wrote {out}: {_scenario_line(sc)}")
+    return EXIT_OK
+
+
+def _no_action(args) -> int:
+    raise CLIError("scenario: give an action, make or show (see `stlplan scenario --help`)")
+
+
+def cmd_scenario_show(args) -> int:
+    import numpy as np
+
+    from .errors import ScenarioError
+    from .scenario import check_semantics
+
+    sc = _load_scenario(args.scenario, semantic=False)
+    x0, y0, x1, y1 = sc.bounds
+    _out(f"scenario {sc.name}")
+    _out(f"  bounds     [{x0:g}, {y0:g}] x [{x1:g}, {y1:g}]  ({x1 - x0:g} m x {y1 - y0:g} m)")
+    _out(f"  dt {sc.dt:g} s, horizon {sc.horizon:g} s, goal_radius {sc.goal_radius:g} m, epsilon {sc.epsilon:g} m")
+    kinds = {}
+    for o in sc.obstacles:
+        kinds[o.type] = kinds.get(o.type, 0) + 1
+    ob = ", ".join(f"{v} {k}" for k, v in sorted(kinds.items())) or "none"
+    _out(f"  obstacles  {len(sc.obstacles)} ({ob})")
+    if sc.dynamic_obstacles:
+        for i, d in enumerate(sc.dynamic_obstacles):
+            _out(f"  moving[{i}]  {d.shape.type}, {len(d.times)} waypoints, t in [{d.times[0]:g}, {d.times[-1]:g}] s")
+    _out(f"  spec       {sc.spec if sc.spec is not None else '(default mission: safety and reachability)'}")
+    w = max(5, *(len(r.name) for r in sc.robots))
+    _out(f"  {'robot':<{w}}  {'shape':<9} {'start':<22} {'goal':<16} {'dist[m]':>7}  dynamics")
+    for r in sc.robots:
+        st = f"({r.start[0]:.2f}, {r.start[1]:.2f}, {r.start[2]:.2f})"
+        go = f"({r.goal[0]:.2f}, {r.goal[1]:.2f})"
+        dist = float(np.linalg.norm(r.goal_xy - r.start_xy))
+        dyn = r.dynamics.model + f" v_max={r.dynamics.v_max:g}"
+        if r.start_time:
+            dyn += f", start_time={r.start_time:g}"
+        _out(f"  {r.name:<{w}}  {r.shape + ' ' + format(r.size, 'g'):<9} {st:<22} {go:<16} {dist:7.2f}  {dyn}")
+    try:
+        check_semantics(sc)
+        _out("  checks     ok")
+    except ScenarioError as e:
+        _out(f"  checks     FAILED: {_one_line(e)}")
+    return EXIT_OK
+
+
+def cmd_plot(args) -> int:
+    from .plot import save_plan
+
+    sc = _load_scenario(args.scenario, semantic=False)
+    res = _load_result(args.result) if args.result else None
+    out = _check_output(args.output, (".png", ".pdf", ".svg", ".jpg", ".jpeg"))
+    if res is not None and res.scenario and res.scenario != sc.name:
+        _warn(f"result is for scenario {res.scenario!r}, plotting it on {sc.name!r}")
+    save_plan(sc, res, out, dpi=args.dpi, footprints=not args.no_footprints, footprint_every=args.footprint_every)
+    _out(f"wrote {out}")
+    return EXIT_OK
+
+
+def cmd_animate(args) -> int:
+    from .plot import animate_plan
+
+    if not args.fps > 0:
+        raise CLIError("--fps must be > 0")
+    if not args.speed > 0:
+        raise CLIError("--speed must be > 0")
+    if args.max_frames < 2:
+        raise CLIError("--max-frames must be >= 2")
+    sc = _load_scenario(args.scenario, semantic=False)
+    res = _load_result(args.result)
+    out = _check_output(args.output, (".gif",))
+    if res.scenario and res.scenario != sc.name:
+        _warn(f"result is for scenario {res.scenario!r}, animating it on {sc.name!r}")
+    info = animate_plan(sc, res, out, fps=args.fps, speed=args.speed, max_frames=args.max_frames, dpi=args.dpi)
+    _out(f"wrote {out}: {info['frames']} frames, {info['frame_ms']} ms each, "
+         f"{info['sim_duration_s']:.1f} s of plan")
+    return EXIT_OK
+
+
+def cmd_demo(args) -> int:
+    from .demo import run_demo
+
+    return run_demo(out=args.out, planner=args.planner, seed=args.seed, time_limit=args.time_limit,
+                    gif=not args.no_gif)
+
+
+# --------------------------------------------------------------------------- parser
+class _Fmt(argparse.RawDescriptionHelpFormatter):
+    def __init__(self, prog):
+        super().__init__(prog, max_help_position=30)
+
+
+def _sub(subs, name, func, help_, description, epilog, parents):
+    p = subs.add_parser(name, help=help_, description=description, epilog=epilog, formatter_class=_Fmt,
+                        parents=parents)
+    p.set_defaults(func=func)
+    return p
+
+
+def build_parser() -> argparse.ArgumentParser:
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                        help="show the traceback of an unexpected error")
+
+    ap = argparse.ArgumentParser(
+        prog=PROG, formatter_class=_Fmt,
+        description="Multi-robot trajectory planning under Signal Temporal Logic with unicycle kinodynamics.",
+        epilog="""examples:
+  stlplan demo                                   the paper's indoor lab, solved, verified, plotted
+  stlplan planners                               list the registered planners
+  stlplan scenario make --env forest --robots 12 --seed 3 -o s.json
+  stlplan solve s.json --planner stlcbot --time-limit 30 -o r.json
+  stlplan verify s.json r.json
+  stlplan plot s.json r.json -o plan.png
+  stlplan animate s.json r.json -o run.gif --fps 10 --speed 2
+
+exit codes: 0 ok, 1 not solved / not verified, 2 bad input (one line on stderr), 3 internal error""")
+    from . import __version__
+
+    ap.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    ap.add_argument("--debug", action="store_true", help="show the traceback of an unexpected error")
+    subs = ap.add_subparsers(dest="command", metavar="COMMAND")
+    par = [common]
+
+    p = _sub(subs, "solve", cmd_solve, "plan for a scenario and write the result",
+             "Load SCENARIO, plan with a registered planner and write the result (stlplan.result/1 JSON).\n"
+             "A result is written for every outcome (solved, failed, timeout, error).",
+             """examples:
+  stlplan solve s.json --planner stlcbot -o r.json
+  stlplan solve s.json --planner cbot --seed 3 --time-limit 10 --param window_radius=0.3 -o r.json
+  stlplan solve s.json --planner rrt -o r.json --verify
+
+--param values are JSON (0.3, 10, true, null, "text"); anything else is taken as a string.
+exit codes: 0 solved (and verified with --verify), 1 not solved, 2 bad input""", par)
+    p.add_argument("scenario", metavar="SCENARIO", help="scenario file (.json, .yaml)")
+    p.add_argument("--planner", "-p", required=True, metavar="NAME", help="planner name (see `stlplan planners`)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--time-limit", type=float, default=60.0, metavar="S",
+                   help="wall-clock limit in seconds (default 60)")
+    p.add_argument("--param", action="append", metavar="KEY=VALUE", help="planner parameter (repeatable)")
+    p.add_argument("--verify", action="store_true", help="also run the independent verifier on a solved plan")
+    p.add_argument("-o", "--output", required=True, metavar="RESULT", help="result file to write (JSON)")
+
+    p = _sub(subs, "planners", cmd_planners, "list the registered planners",
+             "List every registered planner with a one-line summary.",
+             """examples:
+  stlplan planners
+  stlplan planners --params      also list each planner's parameters and defaults""", par)
+    p.add_argument("--params", action="store_true", help="list each planner's parameters with their defaults")
+
+    p = _sub(subs, "verify", cmd_verify, "check a result independently",
+             "Check RESULT against SCENARIO from the raw trajectories alone: safety (bounds, obstacles,\n"
+             "other robots, between samples too), reaching the goals by the horizon, unicycle\n"
+             "kinodynamics, and the scenario's STL spec.",
+             """examples:
+  stlplan verify s.json r.json
+  stlplan verify s.json r.json --json > report.json
+
+exit codes: 0 verified success, 1 a check failed, 2 unreadable input""", par)
+    p.add_argument("scenario", metavar="SCENARIO")
+    p.add_argument("result", metavar="RESULT")
+    p.add_argument("--json", action="store_true", help="print the full report as JSON")
+
+    p = _sub(subs, "validate", cmd_validate, "check a scenario file",
+             "Load SCENARIO with every field and geometric check; print `ok: NAME (N robots, M obstacles)`.",
+             """examples:
+  stlplan validate s.json
+
+exit codes: 0 valid, 2 invalid (the reason names the field, e.g. robots[2].size: must be > 0)""", par)
+    p.add_argument("scenario", metavar="SCENARIO")
+
+    p = _sub(subs, "scenario", _no_action, "make or show scenarios",
+             "Make benchmark scenarios (stlplan.envs) or summarize a scenario file.",
+             """examples:
+  stlplan scenario make --env forest --robots 12 --seed 3 -o s.json
+  stlplan scenario make --env bugtrap --query --seed 1 -o q.json
+  stlplan scenario show s.json""", par)
+    ss = p.add_subparsers(dest="scenario_command", metavar="ACTION")
+    q = _sub(ss, "make", cmd_scenario_make, "generate a scenario from a named environment",
+             "Generate a scenario from one of stlplan.envs' environments (empty, cross-hall, forest,\n"
+             "bugtrap, ...) and write it as JSON (to stdout without -o).",
+             """examples:
+  stlplan scenario make --env forest --robots 12 --seed 3 -o s.json
+  stlplan scenario make --env cross-hall --robots 4 -o hall4.json
+  stlplan scenario make --env bugtrap --query --seed 1 -o q.json    (single-robot query)
+  stlplan scenario make --env forest --robots 4 --option epsilon=0.05 -o f4.json""", par)
+    q.add_argument("--env", required=True, metavar="NAME", help="environment name")
+    q.add_argument("--robots", "-n", type=int, default=1, metavar="N", help="number of robots (default 1)")
+    q.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    q.add_argument("--query", action="store_true", help="a single-robot query of the environment")
+    q.add_argument("--option", action="append", metavar="KEY=VALUE",
+                   help="environment option (repeatable; JSON values, e.g. density=0.05)")
+    q.add_argument("--name", help="override the scenario name")
+    q.add_argument("-o", "--output", metavar="FILE", help="scenario file to write (default: print JSON)")
+    q = _sub(ss, "show", cmd_scenario_show, "summarize a scenario file",
+             "Print a short summary: bounds, settings, obstacles, robots, and the result of the checks.",
+             """examples:
+  stlplan scenario show s.json""", par)
+    q.add_argument("scenario", metavar="SCENARIO")
+
+    p = _sub(subs, "plot", cmd_plot, "draw a scenario and (optionally) a plan",
+             "Draw bounds, obstacles (moving ones with their dashed paths), starts (circles), goals (stars\n"
+             "and goal squares) and, given RESULT, each robot's path coloured by time with footprints.",
+             """examples:
+  stlplan plot s.json -o world.png
+  stlplan plot s.json r.json -o plan.png
+  stlplan plot s.json r.json -o plan.pdf --footprint-every 2""", par)
+    p.add_argument("scenario", metavar="SCENARIO")
+    p.add_argument("result", metavar="RESULT", nargs="?")
+    p.add_argument("-o", "--output", required=True, metavar="FIG", help="figure to write (.png, .pdf, .svg, .jpg)")
+    p.add_argument("--dpi", type=int, default=120, help="resolution (default 120)")
+    p.add_argument("--footprint-every", type=float, metavar="S", help="seconds between footprints (default ~1-2)")
+    p.add_argument("--no-footprints", action="store_true", help="do not draw footprints")
+
+    p = _sub(subs, "animate", cmd_animate, "write a GIF of a plan",
+             "Write a GIF of the plan: footprints moving with their trails, moving obstacles, a time stamp.\n"
+             "At most --max-frames frames (frames are spaced out in time on long plans).",
+             """examples:
+  stlplan animate s.json r.json -o run.gif
+  stlplan animate s.json r.json -o run.gif --fps 15 --speed 2""", par)
+    p.add_argument("scenario", metavar="SCENARIO")
+    p.add_argument("result", metavar="RESULT")
+    p.add_argument("-o", "--output", required=True, metavar="GIF", help="GIF file to write")
+    p.add_argument("--fps", type=float, default=10.0, help="frames per second (default 10)")
+    p.add_argument("--speed", type=float, default=1.0, help="plan seconds per second of animation (default 1)")
+    p.add_argument("--max-frames", type=int, default=300, metavar="N", help="most frames (default 300)")
+    p.add_argument("--dpi", type=int, default=80, help="resolution (default 80)")
+
+    p = _sub(subs, "demo", cmd_demo, "the paper's indoor lab, end to end",
+             "Solve the paper's indoor-lab scenario (3 robots, 6 obstacles), verify the plan, print a table\n"
+             "compared with the paper (11.503 m in total, 42 ms), and write scenario.json, result.json,\n"
+             "plan.png and run.gif to --out.",
+             """examples:
+  stlplan demo
+  stlplan demo --out /tmp/demo --planner cbot --seed 1""", par)
+    p.add_argument("--out", default="demo", metavar="DIR", help="output folder (default ./demo)")
+    p.add_argument("--planner", default=None, metavar="NAME",
+                   help="planner (default stlcbot, or the best registered one when it is missing)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--time-limit", type=float, default=60.0, metavar="S", help="planning time limit (default 60)")
+    p.add_argument("--no-gif", action="store_true", help="skip the animation")
+    return ap
+
+
+# --------------------------------------------------------------------------- entry point
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line; returns the exit code (the console script exits with it)."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as e:  # --help, --version, or a usage error (argparse printed it)
+        return int(e.code) if isinstance(e.code, int) else (0 if e.code is None else EXIT_INPUT)
+    debug = bool(getattr(args, "debug", False))
+    func = getattr(args, "func", None)
+    if func is None:
+        if args.command == "scenario":
+            print(f"{PROG} scenario: give an action: make or show (see `stlplan scenario --help`)", file=sys.stderr)
+        else:
+            parser.print_help(sys.stderr)
+        return EXIT_INPUT
+
+    from .errors import StlplanError
+
+    try:
+        return int(func(args))
+    except (CLIError, StlplanError) as e:
+        if debug:
+            import traceback
+
+            traceback.print_exc()
+        print(f"{PROG}: error: {_one_line(e)}", file=sys.stderr)
+        return EXIT_INPUT
+    except OSError as e:
+        if debug:
+            import traceback
+
+            traceback.print_exc()
+        print(f"{PROG}: error: {_one_line(_os_message(e))}", file=sys.stderr)
+        return EXIT_INPUT
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted", file=sys.stderr)
+        return 130
+    except Exception as e:  # a bug: one line, the traceback only with --debug
+        if debug:
+            import traceback
+
+            traceback.print_exc()
+        hint = "" if debug else " (run with --debug for the traceback)"
+        print(f"{PROG}: internal error: {type(e).__name__}: {_one_line(e)}{hint}", file=sys.stderr)
+        return EXIT_INTERNAL
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())
