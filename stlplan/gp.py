@@ -115,7 +115,7 @@ def _cholesky(K):
     if info == 0:
         return L, 0.0
     n = K.shape[0]
-    scale = float(np.mean(np.diag(K)))
+    scale = float(K.diagonal().mean())
     if not (scale > 0.0 and math.isfinite(scale)):
         scale = 1.0
     for rel in _REL_JITTERS:
@@ -366,9 +366,10 @@ class GaussianProcess:
         Y2 = Y.reshape(Y.shape[0], -1)
         if self.normalize_y:
             mean = Y2.mean(axis=0)
-            std = Y2.std(axis=0)
+            Yn = Y2 - mean
+            std = np.sqrt(np.einsum("ij,ij->j", Yn, Yn) / Yn.shape[0])
             std[std <= _CONSTANT_STD * np.maximum(1.0, np.abs(mean))] = 1.0
-            Yn = (Y2 - mean) / std
+            Yn /= std
         else:
             mean = np.zeros(Y2.shape[1])
             std = np.ones(Y2.shape[1])
@@ -387,7 +388,7 @@ class GaussianProcess:
     def _core(self, theta, grad):
         """LML (and gradient) at ``theta`` on the stored data.
 
-        Returns ``(lml, grad_or_None, L, alpha, jitter)``.
+        Returns ``(lml, grad_or_None, L, alpha, jitter, Linv_or_None)``.
         """
         n, d = self._n, self._d
         inv_ls2 = np.exp(-2.0 * theta[:d])
@@ -398,34 +399,35 @@ class GaussianProcess:
         K = Kf.copy()
         K.flat[:: n + 1] += noise
         L, jitter = _cholesky(K)
+        Linv = None
         Yn = self._Yn
         alpha, _ = lapack.dpotrs(L, Yn, lower=1)
         q = Yn.shape[1]
         lml = (
             -0.5 * float(np.einsum("ij,ij->", Yn, alpha))
-            - q * float(np.log(np.diag(L)).sum())
+            - q * float(np.log(L.diagonal()).sum())
             - 0.5 * q * n * _LOG_2PI
         )
         g = None
         if grad:
-            Ki, _ = lapack.dpotri(L, lower=1)  # lower triangle of K^{-1}; upper is 0
-            Ki = Ki + Ki.T
-            Ki.flat[:: n + 1] *= 0.5
+            Linv, _ = lapack.dtrtri(L, lower=1)  # (dpotri is ~5x slower at n=20)
             W = alpha @ alpha.T
+            Ki = Linv.T @ Linv
             W -= q * Ki
             WK = W * Kf
             g = np.empty(d + 2)
             g[:d] = 0.5 * (self._D2 @ WK.reshape(-1)) * inv_ls2
             g[d] = 0.5 * float(WK.sum())
-            g[d + 1] = 0.5 * noise * float(np.trace(W))
-        return lml, g, L, alpha, jitter
+            g[d + 1] = 0.5 * noise * float(W.trace())
+        return lml, g, L, alpha, jitter, Linv
 
     def _finish(self, theta, core):
-        lml, _, L, alpha, jitter = core
-        Linv, _ = lapack.dtrtri(L, lower=1)
+        lml, _, L, alpha, jitter, Linv = core
+        if Linv is None:
+            Linv, _ = lapack.dtrtri(L, lower=1)
         d = self._d
         self.theta_ = theta
-        self.kernel_ = SEARDKernel(np.exp(theta[:d]), math.exp(theta[d]), math.exp(theta[d + 1]))
+        self._kernel = None
         self._inv_ls = np.exp(-theta[:d])
         self._s = math.exp(theta[d])
         self._noise = math.exp(theta[d + 1])
@@ -435,6 +437,14 @@ class GaussianProcess:
         self.jitter_ = jitter
         self.log_marginal_likelihood_value_ = lml
         self._fitted = True
+
+    @property
+    def kernel_(self):
+        """SEARDKernel : Fitted hyperparameters (built on first access)."""
+        self._check_fitted()
+        if self._kernel is None:
+            self._kernel = SEARDKernel.from_theta(self.theta_)
+        return self._kernel
 
     # ----------------------------------------------------------------- fit
     def fit(
@@ -471,7 +481,7 @@ class GaussianProcess:
             window); overrides ``kernel``.
         max_iter : int, default 5
             L-BFGS-B iteration limit (each iteration costs ~1-2 LML
-            evaluations).
+            evaluations; at most ``3 * max_iter + 2`` evaluations in all).
         optimize_noise : bool, default False
             Also optimize ``log noise_var`` (L-BFGS only); otherwise it is
             held fixed.
@@ -491,6 +501,7 @@ class GaussianProcess:
         """
         if optimize not in (None, "lbfgs", "grid"):
             raise ValueError(f"optimize must be None, 'lbfgs' or 'grid', got {optimize!r}")
+        self._fitted = False  # a refit that fails leaves the model unfitted, not stale
         self._set_data(X, Y)
         d = self._d
         if warm_start is not None:
@@ -912,29 +923,46 @@ def constrained_ei(mu, sigma, mu_c, sigma_c, best, *, tiny=1e-12):
 # --------------------------------------------------------------------------
 # BLAS threads
 # --------------------------------------------------------------------------
+_BLAS_CONTROLLER = None  # threadpoolctl.ThreadpoolController, created on first use
+
+
 @contextlib.contextmanager
-def single_threaded_blas():
+def single_threaded_blas(*, rescan=False):
     """Limit BLAS to one thread (threadpoolctl) inside a ``with`` block or decorated function.
 
     With ``n ~ 20`` the GP works on matrices of a few hundred entries, where
-    BLAS threading only adds synchronization cost (several-fold slower per
-    call with 2+ threads on some machines).  Entering and leaving the limit
-    is itself NOT cheap: threadpoolctl inspects the loaded shared libraries
-    on every entry -- about 0.25 ms per enter+exit measured on a 2-core
-    Skylake VM with two OpenBLAS copies (numpy's and scipy's), i.e. more than
-    a whole fit+predict.  Wrap the whole plan (or the process's planning
-    loop), never an individual GP call.
+    BLAS threading can only add synchronization cost.  Wrap the whole plan
+    (or the planning loop), not individual GP calls::
 
-    Examples
-    --------
-    >>> with single_threaded_blas():          # doctest: +SKIP
-    ...     plan = planner.solve(problem)
-    >>> @single_threaded_blas()               # doctest: +SKIP
-    ... def run_plan(problem): ...
+        with single_threaded_blas():
+            plan = planner.solve(problem)
+
+        @single_threaded_blas()
+        def run_plan(problem): ...
+
+    Cost of entering and leaving: threadpoolctl finds the BLAS libraries by
+    scanning every shared library loaded in the process, which costs about
+    0.3-1 ms (measured: 0.25-1.0 ms on a 2-CPU Skylake VM with numpy's and
+    scipy's OpenBLAS, i.e. several GP fit+predicts) -- that is what a plain
+    ``threadpool_limits(1)`` pays on *every* entry.  This function scans once
+    (on first use, or when ``rescan=True``) and keeps the
+    ``ThreadpoolController``; later entries only get/set the thread counts,
+    about 10 us per enter+exit.  Libraries loaded after the scan (e.g. a
+    BLAS pulled in by a later import) are not limited unless you pass
+    ``rescan=True``; numpy's and scipy's BLAS, the ones this module uses, are
+    already loaded when it is imported.
+
+    Parameters
+    ----------
+    rescan : bool, default False
+        Rescan the loaded libraries (the ~0.3-1 ms cost) before limiting.
     """
-    from threadpoolctl import threadpool_limits
+    global _BLAS_CONTROLLER
+    if _BLAS_CONTROLLER is None or rescan:
+        from threadpoolctl import ThreadpoolController
 
-    limiter = threadpool_limits(limits=1, user_api="blas")
+        _BLAS_CONTROLLER = ThreadpoolController()
+    limiter = _BLAS_CONTROLLER.limit(limits=1, user_api="blas")
     try:
         yield
     finally:
