@@ -76,6 +76,10 @@ class CBOTParams:
     hyper_every, hyper_iters : int
         Every ``hyper_every`` windows, ``hyper_iters`` L-BFGS steps on the
         marginal likelihood, warm-started from the previous fit.
+    shared_kernel : bool
+        False (the paper): one GP per model (J and each c_k), each with its
+        own hyperparameters. True: the models share one kernel, so one
+        Cholesky serves them all (faster, see bench/RESULTS.md).
     explore_prob : float
         Share of exploratory choices (a random likely-feasible candidate).
     smooth_weight : float
@@ -107,6 +111,7 @@ class CBOTParams:
     noise_var: float = 1e-4
     hyper_every: int = 5
     hyper_iters: int = 3
+    shared_kernel: bool = False
     explore_prob: float = 0.05
     smooth_weight: float = 0.02
     heading_weight: float = 0.5
@@ -271,7 +276,7 @@ class CBOTPlanner(LowLevelPlanner):
         vlo = np.array([lim.v_min, -lim.omega_max])
         vhi = np.array([lim.v_max, lim.omega_max])
         tk_look = dt * np.arange(look + 1)
-        theta = np.log(np.r_[P.lengthscale, P.lengthscale, 1.0, P.noise_var])
+        theta = [np.log(np.r_[P.lengthscale, P.lengthscale, 1.0, P.noise_var])]  # per GP model
         it = 0
         cur = 0
 
@@ -333,18 +338,29 @@ class CBOTPlanner(LowLevelPlanner):
             stats["samples"] += len(Z)
             tk = dt * kc + tk_look
             J, C = self._evaluate(pb, X, tk, Z)
-            # 2. GP models and CEI on the dense set
-            gp = GaussianProcess(normalize_y=True)
+            # 2. GP models (one for J, one per constraint) and CEI on the dense set
             Y = np.column_stack([J, C])
-            if P.hyper_every > 0 and it % P.hyper_every == 1:
-                gp.fit(Z, Y, optimize="lbfgs", warm_start=theta, max_iter=P.hyper_iters)
-            else:
-                gp.fit(Z, Y, warm_start=theta)
-            theta = gp.theta_
-            stats["gp_fits"] += 1
+            opt = "lbfgs" if (P.hyper_every > 0 and it % P.hyper_every == 1) else None
             cmd_all = np.vstack([cmd, window(Ucand)])
             Zall = 2.0 * (cmd_all - lo) / span - 1.0
-            mu, sd = gp.predict(Zall, return_std=True)
+            if P.shared_kernel:
+                # one Cholesky for all models: they share the kernel's hyperparameters
+                gp = GaussianProcess(normalize_y=True)
+                gp.fit(Z, Y, optimize=opt, warm_start=theta[0], max_iter=P.hyper_iters)
+                theta[0] = gp.theta_
+                mu, sd = gp.predict(Zall, return_std=True)
+                stats["gp_fits"] += 1
+            else:
+                if len(theta) < Y.shape[1]:
+                    theta = theta + [theta[0].copy() for _ in range(Y.shape[1] - len(theta))]
+                mu = np.empty((len(Zall), Y.shape[1]))
+                sd = np.empty_like(mu)
+                for q in range(Y.shape[1]):
+                    gp = GaussianProcess(normalize_y=True)
+                    gp.fit(Z, Y[:, q], optimize=opt, warm_start=theta[q], max_iter=P.hyper_iters)
+                    theta[q] = gp.theta_
+                    mu[:, q], sd[:, q] = gp.predict(Zall, return_std=True)
+                stats["gp_fits"] += Y.shape[1]
             best = best_feasible(J, C)
             acq = constrained_ei(mu[:, 0], sd[:, 0], mu[:, 1:], sd[:, 1:], best)
             pick = int(np.argmax(acq))
@@ -381,7 +397,7 @@ class CBOTPlanner(LowLevelPlanner):
                 if cur < 0:
                     return done(Status.FAILED, "every node of the tree failed")
                 continue
-            new = tree.add(seg[-1].copy(), kc + ext, cur, seg.copy(), theta)
+            new = tree.add(seg[-1].copy(), kc + ext, cur, seg.copy(), None)
             stats["expansions"] += 1
             br = goal_reached(new)
             if br is not None:
