@@ -23,8 +23,6 @@ from stlplan.stl import (
     parse,
 )
 
-# imported from the defining module: the package attribute ``stlplan.stl.signals``
-# is shadowed by the submodule of that name once it is imported
 from stlplan.stl.formula import RESERVED_WORDS, robots, signals
 
 INF = math.inf
