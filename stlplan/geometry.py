@@ -425,9 +425,15 @@ def shortest_path_length(scenario: Scenario, start, goal, shape: str = "box", si
     ignores dynamics, other robots and the goal radius (subtract
     ``goal_radius`` yourself where reaching the region suffices).
     """
-    key = (id(scenario), shape, round(float(size), 9))
+    # The graph depends on the bounds and the static obstacles only: scenarios that share
+    # them (the same map with other robots) share one graph.
+    key = (scenario.bounds, scenario.obstacles, shape, round(float(size), 9))
+    try:
+        hash(key)
+    except TypeError:  # obstacles built by hand with lists: fall back to the object itself
+        key = (id(scenario), shape, round(float(size), 9))
     vg = _VG_CACHE.get(key)
-    if vg is None or vg[0] is not scenario:
+    if vg is None or (isinstance(key[0], int) and vg[0] is not scenario):
         if len(_VG_CACHE) > 64:
             _VG_CACHE.clear()
         vg = (scenario, _VisGraph(scenario, shape, size))

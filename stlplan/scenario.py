@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Iterable
@@ -263,7 +264,10 @@ def _num(d: Any, path: str, *, positive=False, nonneg=False, default=None, requi
         raise _err(path, "is required")
     if isinstance(d, bool) or not isinstance(d, (int, float)):
         raise _err(path, f"must be a number, got {type(d).__name__}")
-    v = float(d)
+    try:
+        v = float(d)
+    except OverflowError:  # an int beyond the float range
+        raise _err(path, "must be finite") from None
     if not math.isfinite(v):
         raise _err(path, "must be finite")
     if positive and not v > 0:
@@ -356,6 +360,8 @@ def _parse_dynamics(d: Any, path: str) -> Dynamics:
     raise _err(f"{path}.model", f"must be 'unicycle' or 'single_integrator', got {model!r}")
 
 
+_NAME_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")  # ASCII, as the schema and the STL grammar
+
 _TOP_KEYS = {"format", "name", "bounds", "obstacles", "dynamic_obstacles", "robots", "dt", "horizon",
              "goal_radius", "epsilon", "spec", "meta"}
 
@@ -415,8 +421,7 @@ def scenario_from_dict(doc: Any, *, semantic: bool = True) -> Scenario:
         r = _obj(r, p)
         _check_keys(r, {"name", "start", "goal", "shape", "size", "start_time", "dynamics"}, p)
         rname = r.get("name", f"r{i}")
-        if not isinstance(rname, str) or not rname or not rname.replace("_", "a").isalnum() \
-                or rname[0].isdigit():
+        if not isinstance(rname, str) or not _NAME_RE.match(rname):
             raise _err(f"{p}.name", f"must be an identifier (letters, digits, '_'), got {rname!r}")
         start = _vec(r.get("start"), f"{p}.start", (2, 3))
         if len(start) == 2:
@@ -480,31 +485,40 @@ def check_semantics(sc: Scenario) -> None:
       the robot's ``start_time``;
     - no two start footprints overlap (with ``2 epsilon``); no two goals
       either, since robots rest at their goals;
-    - the horizon allows the straight-line trip at ``v_max``.
+    - the horizon allows the straight-line trip at ``v_max`` (measured in the
+      inf-norm for a single integrator with ``norm "inf"``, else Euclidean).
+
+    Non-finite results (absurd magnitudes) are refused, never passed.
     """
-    from .geometry import World
+    with np.errstate(all="ignore"):  # absurd magnitudes give inf/nan, refused below, never a warning
+        _check_semantics(sc)
+
+
+def _check_semantics(sc: Scenario) -> None:
+    from .geometry import World, pair_clearance
 
     world = World(sc)
     for i, r in enumerate(sc.robots):
         for what, pt in (("start", r.start_xy), ("goal", r.goal_xy)):
             cb = world.bounds_clearance(pt[None], r.shape, r.size)[0]
-            if cb < 0:
+            if not cb >= 0:  # also refuses nan
                 raise _err(f"robots[{i}].{what}", f"footprint leaves the bounds by {-cb:.3g} m")
             co = world.static_clearance(pt[None], r.shape, r.size)[0]
-            if co <= sc.epsilon:
+            if not co > sc.epsilon:
                 raise _err(f"robots[{i}].{what}", "footprint is inside or touching an obstacle"
                            f" (clearance {co:.3g} m, needs > epsilon = {sc.epsilon:g})")
         if sc.dynamic_obstacles:
             cd = world.dynamic_clearance(r.start_xy[None], np.array([r.start_time]), r.shape, r.size)[0]
-            if cd <= sc.epsilon:
+            if not cd > sc.epsilon:
                 raise _err(f"robots[{i}].start", "footprint is hit by a moving obstacle at its start_time")
-        trip = float(np.linalg.norm(r.goal_xy - r.start_xy))
+        d = r.goal_xy - r.start_xy
+        inf_norm = isinstance(r.dynamics, SingleIntegrator) and r.dynamics.norm == "inf"
+        trip = float(np.max(np.abs(d))) if inf_norm else float(np.hypot(d[0], d[1]))
         need = trip / r.v_max
-        if r.start_time + need > sc.horizon:
-            raise _err("horizon", f"too short for {r.name}: the straight-line trip of {trip:.3g} m at "
-                       f"v_max = {r.v_max:g} takes {need:.3g} s after start_time {r.start_time:g}")
-    from .geometry import pair_clearance
-
+        if not r.start_time + need <= sc.horizon:
+            raise _err("horizon", f"too short for {r.name}: the straight-line trip of {trip:.3g} m "
+                       f"({'inf-norm' if inf_norm else 'Euclidean'}) at v_max = {r.v_max:g} takes "
+                       f"{need:.3g} s after start_time {r.start_time:g}")
     n = len(sc.robots)
     if n > 1:
         for what in ("start", "goal"):
@@ -514,7 +528,7 @@ def check_semantics(sc: Scenario) -> None:
                 for j in range(i + 1, n):
                     rj = sc.robots[j]
                     c = pair_clearance(pts[i][None], pts[j][None], ri.shape, ri.size, rj.shape, rj.size)[0]
-                    if c <= 2 * sc.epsilon:
+                    if not c > 2 * sc.epsilon:
                         raise _err(f"robots[{j}].{what}", f"footprint overlaps robots[{i}] ({ri.name})'s {what}")
 
 
@@ -593,17 +607,56 @@ def _num_schema(**kw):
 
 
 _VEC2 = {"type": "array", "items": {"type": "number"}, "minItems": 2, "maxItems": 2}
-_SHAPE_PROPS = {
-    "type": {"enum": ["box", "circle", "polygon"]},
-    "center": _VEC2,
-    "size": {"type": "array", "items": {"type": "number", "exclusiveMinimum": 0}, "minItems": 2, "maxItems": 2},
-    "radius": _num_schema(exclusiveMinimum=0),
-    "vertices": {"type": "array", "items": _VEC2, "minItems": 3},
-}
+_SIZE2 = {"type": "array", "items": {"type": "number", "exclusiveMinimum": 0}, "minItems": 2, "maxItems": 2}
+_WAYPOINTS = {"type": "array", "minItems": 1, "items": {
+    "type": "array", "minItems": 2, "maxItems": 2, "prefixItems": [{"type": "number"}, _VEC2]}}
+
+
+def _shape_schema(typ: str, *, moving: bool) -> dict:
+    """One obstacle type; a moving one needs ``waypoints`` and may omit ``center``."""
+    props = {"type": {"const": typ}}
+    required = ["type"]
+    if typ in ("box", "circle"):
+        props["center"] = _VEC2
+        if not moving:
+            required.append("center")
+    if typ == "box":
+        props["size"] = _SIZE2
+        required.append("size")
+    elif typ == "circle":
+        props["radius"] = _num_schema(exclusiveMinimum=0)
+        required.append("radius")
+    else:
+        props["vertices"] = {"type": "array", "items": _VEC2, "minItems": 3}
+        required.append("vertices")
+    if moving:
+        props["waypoints"] = _WAYPOINTS
+        required.append("waypoints")
+    return {"type": "object", "required": required, "additionalProperties": False, "properties": props}
+
+
+def _dispatch(types: dict) -> dict:
+    """An object whose ``type`` field picks one of ``types`` (if/then, so errors name the type)."""
+    return {"type": "object", "required": ["type"],
+            "properties": {"type": {"enum": list(types)}},
+            "allOf": [{"if": {"properties": {"type": {"const": t}}}, "then": sch} for t, sch in types.items()]}
+
+
+_UNICYCLE_SCHEMA = {"type": "object", "additionalProperties": False, "properties": {
+    "model": {"const": "unicycle"},
+    "v_min": _num_schema(minimum=0), "v_max": _num_schema(exclusiveMinimum=0),
+    "a_max": _num_schema(exclusiveMinimum=0), "omega_max": _num_schema(exclusiveMinimum=0),
+    "alpha_max": _num_schema(exclusiveMinimum=0)}}
+_SINGLE_INTEGRATOR_SCHEMA = {"type": "object", "additionalProperties": False, "required": ["model"], "properties": {
+    "model": {"const": "single_integrator"},
+    "v_max": _num_schema(exclusiveMinimum=0), "norm": {"enum": ["2", "inf"]}}}
+
 SCENARIO_SCHEMA: dict = {
     "$schema": "https://json-schema.org/draft/2020-12/schema",
     "$id": "stlplan.scenario/1",
     "title": "stlplan scenario, version 1",
+    "description": "See FORMATS.md. Checks the structure; geometry (starts clear of obstacles, "
+                   "bounds ordered, horizon long enough) is checked by stlplan.scenario.check_semantics.",
     "type": "object",
     "required": ["format", "bounds", "robots"],
     "additionalProperties": False,
@@ -611,13 +664,10 @@ SCENARIO_SCHEMA: dict = {
         "format": {"const": FORMAT},
         "name": {"type": "string", "minLength": 1},
         "bounds": {"type": "array", "items": {"type": "number"}, "minItems": 4, "maxItems": 4},
-        "obstacles": {"type": "array", "items": {
-            "type": "object", "required": ["type"], "additionalProperties": False, "properties": _SHAPE_PROPS}},
-        "dynamic_obstacles": {"type": "array", "items": {
-            "type": "object", "required": ["type", "waypoints"], "additionalProperties": False,
-            "properties": {**_SHAPE_PROPS, "waypoints": {"type": "array", "minItems": 1, "items": {
-                "type": "array", "minItems": 2, "maxItems": 2,
-                "prefixItems": [{"type": "number"}, _VEC2]}}}}},
+        "obstacles": {"type": "array", "items": _dispatch(
+            {t: _shape_schema(t, moving=False) for t in ("box", "circle", "polygon")})},
+        "dynamic_obstacles": {"type": "array", "items": _dispatch(
+            {t: _shape_schema(t, moving=True) for t in ("box", "circle", "polygon")})},
         "robots": {"type": "array", "minItems": 1, "items": {
             "type": "object", "required": ["start", "goal"], "additionalProperties": False,
             "properties": {
@@ -627,11 +677,7 @@ SCENARIO_SCHEMA: dict = {
                 "shape": {"enum": ["box", "disc"]},
                 "size": _num_schema(exclusiveMinimum=0),
                 "start_time": _num_schema(minimum=0),
-                "dynamics": {"type": "object", "additionalProperties": False, "properties": {
-                    "model": {"enum": ["unicycle", "single_integrator"]},
-                    "v_min": _num_schema(minimum=0), "v_max": _num_schema(exclusiveMinimum=0),
-                    "a_max": _num_schema(exclusiveMinimum=0), "omega_max": _num_schema(exclusiveMinimum=0),
-                    "alpha_max": _num_schema(exclusiveMinimum=0), "norm": {"enum": ["2", "inf"]}}},
+                "dynamics": {"oneOf": [_UNICYCLE_SCHEMA, _SINGLE_INTEGRATOR_SCHEMA]},
             }}},
         "dt": _num_schema(exclusiveMinimum=0),
         "horizon": _num_schema(exclusiveMinimum=0),
