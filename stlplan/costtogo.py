@@ -42,7 +42,7 @@ class CostToGo:
     goal : (2,) goal position.
     shape, size : the robot footprint.
     margin : extra clearance required of free cells (besides ``epsilon``).
-    resolution : cell size in metres (default: extent / 160, clipped to [0.05, 0.25]).
+    resolution : cell size in metres (default: extent / 160, clipped to [0.08, 0.25]).
     """
 
     def __init__(self, scenario: Scenario, goal, shape: str, size: float, *, margin: float = 0.0,
@@ -58,7 +58,7 @@ class CostToGo:
 
         xmin, ymin, xmax, ymax = scenario.bounds
         ext = max(xmax - xmin, ymax - ymin)
-        h = float(np.clip(ext / 160.0, 0.05, 0.25)) if resolution is None else float(resolution)
+        h = float(np.clip(ext / 160.0, 0.08, 0.25)) if resolution is None else float(resolution)
         nx, ny = int(np.ceil((xmax - xmin) / h)) + 1, int(np.ceil((ymax - ymin) / h)) + 1
         self.h, self.x0, self.y0, self.nx, self.ny = h, xmin, ymin, nx, ny
         gx = xmin + h * np.arange(nx)

@@ -109,7 +109,7 @@ class CBOTParams:
     window_scale: float = 1.0
     lengthscale: float = 0.6
     noise_var: float = 1e-4
-    hyper_every: int = 5
+    hyper_every: int = 10
     hyper_iters: int = 3
     shared_kernel: bool = False
     explore_prob: float = 0.05
