@@ -1,0 +1,480 @@
+"""K-CBS and STL-KCBS: conflict-based search over a kinodynamic low-level planner (paper section V).
+
+The high level is Kinodynamic Conflict-Based Search (Kottinger, Almagor,
+Lahijanian, IROS 2022); STL-KCBS (the paper) changes how conflicts are found
+and which one is resolved first. One class, :class:`KCBSPlanner`, built from
+the *name* of a low-level planner (``make_planner(low_level,
+**low_level_params)``), is registered four times:
+
+=========  ==============  ==========================================
+name       low level       conflict detection
+=========  ==============  ==========================================
+stlcbot    cbot            STL monitors (``mode="stl"``), STL-KCBS
+stlrrt     rrt             STL monitors, STL-KCBS
+kcbot      cbot            footprint intersection (``"intersect"``)
+krrt       rrt             footprint intersection
+=========  ==============  ==========================================
+
+Constraint tree
+    The root plans every robot alone (its spec constraints only). A node
+    holds one plan per robot and, per robot, the constraints of its branch.
+    The open list is ordered by **cost = sum of arrival times** (sum of
+    costs, each plan's last sample time), ties by the **total path length**,
+    then by creation order (so the search is deterministic). With
+    ``focal_weight = 1`` the lowest-cost node is expanded (plain K-CBS).
+    The default ``focal_weight = 1.2`` is a focal search (as in ECBS): among
+    the open nodes whose cost is within 1.2 times the lowest, the one with
+    the fewest conflicts is expanded (ties: the order above). Measured on
+    ``make_env("cross-hall", 12)``, seeds 1 and 2: lowest-cost-first timed
+    out at 40-60 s (200-700 nodes), focal 1.2 solved in 1.5-10 s (40-70
+    nodes); on seed 1 its sums of costs (363 s STL-KCBS, 320 s K-CBS) were
+    below PP's (383 s).
+Conflicts
+    :func:`stlplan.conflicts.detect_conflicts` on the node's plans (common
+    grid, robots parked at their goals after arrival, between-samples check).
+    STL-KCBS resolves the conflict with the most negative robustness first
+    (ties: earliest) and never sees pairs whose robustness stays >= 0;
+    K-CBS resolves the earliest (``conflict_order`` swaps the rules). On
+    ``make_env("cross-hall", 20)``, seeds 1 and 2, 90 s: earliest-first
+    (kcbot) solved both in 21-27 s, most-negative-first (stlcbot) one in
+    61 s and timed out on the other; PP solved both in 4-8 s with 4-28 %
+    higher sums of costs. With ``monitor_max_robots`` or fewer robots
+    STL-KCBS runs the pairwise :class:`~stlplan.stl.Monitor` literally
+    (Algorithm 2), otherwise the vectorized detector, which gives the same
+    conflicts.
+Splitting (i, j, [t_s, t_e])
+    Two children. In the first, robot i gets the constraint "avoid j's
+    footprint moving along j's current plan during [t_s - pad, t_e + pad]"
+    (a :class:`~stlplan.constraints.MovingFootprint`, margin ``2 epsilon``,
+    ``pad = pad_steps * dt`` so that a replan clears the conflict instead of
+    shifting it by a step); when the padded interval reaches j's arrival the
+    constraint runs to ``t_e = inf``: j is parked at its goal for good, so i
+    must stay off that spot for good. Robot i (its whole meta-robot, if
+    merged) is replanned under *all* constraints of its branch. The second
+    child is the same with i and j swapped. A child whose replan fails is
+    dropped.
+Merging (bound B = ``merge_bound``)
+    Each node counts, per robot pair, the conflicts resolved between them
+    along its branch. When a pair is about to be split for the (B+1)-th
+    time, the two robots' groups are merged into one meta-robot instead:
+    one child, in which the merged group is planned jointly by
+    :func:`plan_group` (constraints between members are dropped, those from
+    outside kept). Later conflicts with any member replan the whole group.
+Restarts
+    A tree is abandoned and the search restarts from a fresh root with new
+    low-level seeds when its open list runs empty, when it has generated
+    ``node_budget`` nodes, when it has run ``tree_time`` seconds, or when the
+    root cannot be planned (with ``restart_on="failure"`` also at the first
+    failed replan); at most ``max_restarts`` times, then ``failed``. The
+    time limit ends everything with ``timeout``.
+
+:func:`plan_group` is *prioritized coupled planning*, not a composite-state
+search: the group's robots are planned in turn, each against those planned
+before it as moving obstacles (and under its branch constraints), trying
+``group_orders`` orders (longest lower bound first, its reverse, then random
+orders); the first order whose plans are conflict-free among the members
+wins. It is incomplete (some coupled problems need a joint search), which
+the restarts partly make up for.
+
+Result stats: ``ct_nodes`` (nodes generated), ``ct_expansions`` (nodes
+expanded), ``conflicts`` (conflicts resolved by splitting or merging),
+``merges`` (meta-robots formed; ``merge_failures`` the ones plan_group could
+not plan), ``restarts``, ``low_level_calls``, ``low_level_failures``,
+``samples`` and ``expansions`` (sums of the low-level planners' own
+``samples`` and ``expansions``, or their ``tree_nodes - 1`` where they do not
+count expansions), ``detect_s`` (seconds in conflict
+detection).
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..conflicts import Conflict, common_grid, detect_conflicts, select_conflict
+from ..result import Result, Status
+from ..scenario import Scenario
+from .base import Deadline, LowLevelPlan, Planner, make_planner, register
+from .prioritized import Team, derive_seed, plan_in_order, priority_order, trajectory_constraint
+
+__all__ = ["KCBSParams", "KCBSPlanner", "plan_group", "conflict_constraint", "STLcBOT", "KcBOT", "STLRRT", "KRRT"]
+
+
+@dataclass(frozen=True)
+class KCBSParams:
+    """Parameters of K-CBS / STL-KCBS (defaults for ``stlcbot``).
+
+    Attributes
+    ----------
+    low_level : str
+        Registered low-level planner the high level is built from.
+    low_level_params : dict
+        Its parameters, passed through.
+    detection : str
+        ``"stl"`` (STL-KCBS: monitors, most negative robustness first) or
+        ``"intersect"`` (K-CBS: footprint intersection, earliest first).
+    merge_bound : int
+        B: a pair is merged into a meta-robot instead of being split for the
+        (B+1)-th time in a branch (the paper used 25 to 60).
+    pad_steps : int
+        Constraint intervals are widened by ``pad_steps * dt`` on each side.
+    low_level_time : float
+        Seconds per low-level call (capped by the time left).
+    node_budget : int
+        Nodes generated in one tree before a restart.
+    tree_time : float or None
+        Seconds one tree may run before a restart (None: the whole limit).
+    max_restarts : int
+        Restarts before giving up with ``failed``.
+    restart_on : str
+        ``"exhausted"``: a tree restarts when its open list is empty, its
+        node budget or its time is used up, or its root fails; a child whose
+        replan fails is only dropped. ``"failure"``: also on the first failed
+        low-level replan (the eager "merge and restart" reading).
+    group_orders : int
+        Orders :func:`plan_group` tries for a meta-robot.
+    start_guard : float
+        In :func:`plan_group`, seconds a not-yet-planned member's start stays
+        an obstacle for the members planned before it, when that member
+        failed once (see :mod:`stlplan.planners.prioritized`).
+    monitor_max_robots : int
+        STL-KCBS uses the per-pair STL Monitor (Algorithm 2 as written) for
+        teams of at most this many robots, the vectorized detector otherwise.
+    between : bool
+        Check conflicts between samples too (exactly).
+    focal_weight : float
+        w >= 1: expand, among open nodes with cost <= w * the lowest cost,
+        the one with the fewest conflicts; 1 is plain lowest-cost-first.
+    conflict_order : str or None
+        Which conflict a node is split on: ``"robustness"`` (most negative
+        first, ties earliest) or ``"earliest"``; None: the detection's own
+        rule (``"robustness"`` for ``"stl"``, ``"earliest"`` for
+        ``"intersect"``).
+    """
+
+    low_level: str = "cbot"
+    low_level_params: dict = field(default_factory=dict)
+    detection: str = "stl"
+    merge_bound: int = 25
+    pad_steps: int = 5
+    low_level_time: float = 5.0
+    node_budget: int = 2000
+    tree_time: float | None = None
+    max_restarts: int = 20
+    restart_on: str = "exhausted"
+    group_orders: int = 6
+    start_guard: float = 3.0
+    monitor_max_robots: int = 3
+    between: bool = True
+    focal_weight: float = 1.2
+    conflict_order: str | None = None
+
+    def __post_init__(self):
+        if not self.focal_weight >= 1.0:
+            raise ValueError(f"focal_weight must be >= 1, got {self.focal_weight!r}")
+        if self.detection not in ("stl", "intersect"):
+            raise ValueError(f"detection must be 'stl' or 'intersect', got {self.detection!r}")
+        if self.conflict_order not in (None, "robustness", "earliest"):
+            raise ValueError(f"conflict_order must be None, 'robustness' or 'earliest', got {self.conflict_order!r}")
+        if self.restart_on not in ("exhausted", "failure"):
+            raise ValueError(f"restart_on must be 'exhausted' or 'failure', got {self.restart_on!r}")
+        if self.merge_bound < 0:
+            raise ValueError("merge_bound must be >= 0")
+
+
+@dataclass
+class _Node:
+    plans: list
+    cons: list  # per robot: tuple of MovingFootprint
+    group: list  # per robot: frozenset of the members of its meta-robot
+    counts: dict  # (i, j) -> conflicts resolved between them in this branch
+    conflicts: list
+    cost: float = 0.0
+    length: float = 0.0
+    id: int = 0
+    depth: int = 0
+
+    def key(self):
+        return (self.cost, self.length, self.id)
+
+
+def conflict_constraint(scenario: Scenario, c: Conflict, owner: int, plan: LowLevelPlan, pad: float):
+    """The constraint "avoid ``owner``'s footprint along its plan during the padded conflict"."""
+    t_s = max(0.0, c.t_s - pad)
+    t_e = c.t_e + pad
+    if t_e >= plan.arrival - 1e-9:
+        t_e = math.inf  # the owner is parked at its goal from then on
+    return trajectory_constraint(scenario, owner, plan, t_s, t_e)
+
+
+def plan_group(team: Team, members, cons, *, seed: int, orders: int = 6, start_guard: float = 3.0,
+               mode: str = "intersect", between: bool = True):
+    """Plan a meta-robot: its members together under their branch constraints.
+
+    Prioritized coupled planning (module docstring): ``orders`` orders are
+    tried (longest lower bound first, its reverse, then random ones; a member
+    that failed is guarded at its start in the next tries); the first whose
+    plans have no conflict among the members is returned.
+
+    Parameters
+    ----------
+    team : Team
+    members : robot indices of the group.
+    cons : per robot index, its branch constraints.
+    seed : seed of this call.
+
+    Returns
+    -------
+    dict robot -> LowLevelPlan, or None.
+    """
+    members = list(members)
+    sc = team.scenario
+    first = priority_order(sc, members, quick=team.deadline.remaining() < 2.0)
+    tried = [first, first[::-1]]
+    rng = np.random.default_rng(derive_seed(seed, 0x6A))
+    guarded: set[int] = set()
+    k = 0
+    while k < max(1, orders):
+        if team.deadline.expired():
+            return None
+        order = tried[k] if k < len(tried) else [members[q] for q in rng.permutation(len(members))]
+        plans, failed = plan_in_order(team, order, cons, seed=derive_seed(seed, k), guarded=guarded,
+                                      start_guard=start_guard)
+        k += 1
+        if plans is None:
+            guarded.add(failed)
+            continue
+        sub = sc.with_robots([sc.robots[q] for q in members])
+        if not detect_conflicts(sub, [plans[q] for q in members], mode=mode, between=between):
+            return plans
+    return None
+
+
+class KCBSPlanner(Planner):
+    """K-CBS / STL-KCBS over a low-level planner given by name (module docstring)."""
+
+    Params = KCBSParams
+
+    def _solve(self, scenario: Scenario, *, seed: int, deadline: Deadline) -> Result:
+        P: KCBSParams = self.params
+        low = make_planner(P.low_level, **P.low_level_params)
+        search = _Search(P, Team(scenario, low, deadline, P.low_level_time))
+        return search.run(self.name, seed)
+
+
+class _Search:
+    """The state of one solve: parameters, team, counters."""
+
+    def __init__(self, P: KCBSParams, team: Team):
+        self.P, self.team = P, team
+        self.stats = {"ct_nodes": 0, "ct_expansions": 0, "conflicts": 0, "merges": 0, "merge_failures": 0,
+                      "restarts": 0, "detect_s": 0.0}
+        self.ids = itertools.count()
+        order = P.conflict_order or ("robustness" if P.detection == "stl" else "earliest")
+        self.order = "stl" if order == "robustness" else "intersect"  # select_conflict's names
+
+    # ------------------------------------------------------------------ helpers
+    def _detect(self, plans, involving=None) -> list[Conflict]:
+        P, sc = self.P, self.team.scenario
+        method = "monitor" if P.detection == "stl" and len(sc.robots) <= P.monitor_max_robots else "hash"
+        t0 = self.team.deadline.elapsed()
+        grid = common_grid(plans, sc.dt)
+        out = detect_conflicts(sc, mode=P.detection, between=P.between, method=method, involving=involving,
+                               grid=grid)
+        self.stats["detect_s"] += self.team.deadline.elapsed() - t0
+        return out
+
+    def _finish_node(self, node: _Node, parent: _Node | None, changed) -> _Node:
+        node.cost = float(sum(p.arrival for p in node.plans))
+        node.length = float(sum(p.path_length() for p in node.plans))
+        if parent is None:
+            node.conflicts = self._detect(node.plans)
+        else:
+            keep = [c for c in parent.conflicts if c.i not in changed and c.j not in changed]
+            node.conflicts = sorted(keep + self._detect(node.plans, involving=changed),
+                                    key=lambda c: (c.i, c.j, c.t_s))
+        node.id = next(self.ids)
+        self.stats["ct_nodes"] += 1
+        return node
+
+    def _replan(self, members, cons, seed: int):
+        """Plans of ``members`` under ``cons``: one robot alone, or a meta-robot."""
+        P = self.P
+        members = sorted(members)
+        if len(members) == 1:
+            r = members[0]
+            lp = self.team.plan(r, cons[r], seed)
+            return {r: lp} if lp else None
+        return plan_group(self.team, members, cons, seed=seed, orders=P.group_orders, start_guard=P.start_guard,
+                          mode=P.detection, between=P.between)
+
+    # ------------------------------------------------------------------ search
+    def run(self, name: str, seed: int) -> Result:
+        P, team = self.P, self.team
+        why = ""
+        for restart in range(P.max_restarts + 1):
+            if restart:
+                self.stats["restarts"] += 1
+            status, out = self._tree(seed, restart)
+            if status == Status.SOLVED:
+                return team.result(name, out.plans, stats=self.stats)
+            if status == Status.TIMEOUT or team.deadline.expired():
+                return team.result(name, None, Status.TIMEOUT, "time limit reached" + why, self.stats)
+            why = f" (last tree: {out})"
+        return team.result(name, None, Status.FAILED, f"no plan after {P.max_restarts} restarts{why}", self.stats)
+
+    def _tree(self, seed: int, restart: int):
+        """One constraint tree; returns (SOLVED, node), (TIMEOUT, where) or (FAILED, reason to restart)."""
+        P, team = self.P, self.team
+        sc = team.scenario
+        N = len(sc.robots)
+        deadline = team.deadline
+        tree_deadline = deadline.sub(P.tree_time) if P.tree_time else deadline
+        pad = P.pad_steps * sc.dt
+        plans = []
+        for r in range(N):
+            lp = team.plan(r, (), derive_seed(seed, restart, 0, r))
+            if not lp:
+                if deadline.expired():
+                    return Status.TIMEOUT, "root"
+                return Status.FAILED, f"root: {sc.robots[r].name} could not be planned ({lp.message or lp.status})"
+            plans.append(lp)
+        root = _Node(plans, [() for _ in range(N)], [frozenset([r]) for r in range(N)], {}, [])
+        root = self._finish_node(root, None, ())
+        open_: list = [(root.key(), root)]
+        generated = 1
+        while open_:
+            if deadline.expired():
+                return Status.TIMEOUT, "search"
+            if generated >= P.node_budget:
+                return Status.FAILED, f"node budget {P.node_budget} reached"
+            if tree_deadline.expired():
+                return Status.FAILED, f"tree time {P.tree_time} s reached"
+            node = self._pop(open_)
+            self.stats["ct_expansions"] += 1
+            c = select_conflict(node.conflicts, self.order)
+            if c is None:
+                return Status.SOLVED, node
+            self.stats["conflicts"] += 1
+            pair = (c.i, c.j)
+            count = node.counts.get(pair, 0) + 1
+            gi, gj = node.group[c.i], node.group[c.j]
+            if count > P.merge_bound and gi != gj:
+                child = self._merge(node, gi | gj, derive_seed(seed, restart, node.id, 0xE5))
+                if child is not None:
+                    heapq.heappush(open_, (child.key(), child))
+                    generated += 1
+                elif P.restart_on == "failure" and not deadline.expired():
+                    return Status.FAILED, "meta-robot could not be planned"
+                continue
+            for a, b in ((c.i, c.j), (c.j, c.i)):
+                if deadline.expired():
+                    return Status.TIMEOUT, "search"
+                con = conflict_constraint(sc, c, b, node.plans[b], pad)
+                cons = list(node.cons)
+                cons[a] = node.cons[a] + (con,)
+                members = node.group[a]
+                new = self._replan(members, cons, derive_seed(seed, restart, node.id, a))
+                if new is None:
+                    if P.restart_on == "failure" and not deadline.expired():
+                        return Status.FAILED, f"replan of {sc.robots[a].name} failed"
+                    continue
+                plans = list(node.plans)
+                for q, lp in new.items():
+                    plans[q] = lp
+                counts = dict(node.counts)
+                counts[pair] = count
+                child = _Node(plans, cons, list(node.group), counts, [], depth=node.depth + 1)
+                child = self._finish_node(child, node, set(members))
+                heapq.heappush(open_, (child.key(), child))
+                generated += 1
+        return Status.FAILED, "open list empty"
+
+    def _pop(self, open_: list) -> _Node:
+        w = self.P.focal_weight
+        if w <= 1.0:
+            return heapq.heappop(open_)[1]
+        best = open_[0][0][0]
+        focal = [k for k, (key, _) in enumerate(open_) if key[0] <= w * best + 1e-9]
+        k = min(focal, key=lambda k: (len(open_[k][1].conflicts), open_[k][0]))
+        node = open_[k][1]
+        open_[k] = open_[-1]
+        open_.pop()
+        heapq.heapify(open_)
+        return node
+
+    def _merge(self, node: _Node, members: frozenset, seed: int) -> _Node | None:
+        sc = self.team.scenario
+        names = {sc.robots[q].name for q in members}
+        cons = list(node.cons)
+        for q in members:
+            cons[q] = tuple(x for x in node.cons[q] if x.owner not in names)
+        new = self._replan(members, cons, seed)
+        if new is None:
+            self.stats["merge_failures"] += 1
+            return None
+        self.stats["merges"] += 1
+        plans = list(node.plans)
+        for q, lp in new.items():
+            plans[q] = lp
+        group = [members if q in members else g for q, g in enumerate(node.group)]
+        counts = {k: v for k, v in node.counts.items() if not (k[0] in members and k[1] in members)}
+        child = _Node(plans, cons, group, counts, [], depth=node.depth + 1)
+        return self._finish_node(child, node, set(members))
+
+
+# --------------------------------------------------------------------------- the four registered planners
+@dataclass(frozen=True)
+class STLcBOTParams(KCBSParams):
+    """STL-KCBS over cBOT, the paper's STLcBOT (see :class:`KCBSParams`)."""
+
+    low_level: str = "cbot"
+    detection: str = "stl"
+
+
+@dataclass(frozen=True)
+class KcBOTParams(KCBSParams):
+    """K-CBS over cBOT (see :class:`KCBSParams`)."""
+
+    low_level: str = "cbot"
+    detection: str = "intersect"
+
+
+@dataclass(frozen=True)
+class STLRRTParams(KCBSParams):
+    """STL-KCBS over the kinodynamic RRT (see :class:`KCBSParams`)."""
+
+    low_level: str = "rrt"
+    detection: str = "stl"
+
+
+@dataclass(frozen=True)
+class KRRTParams(KCBSParams):
+    """K-CBS over the kinodynamic RRT (see :class:`KCBSParams`)."""
+
+    low_level: str = "rrt"
+    detection: str = "intersect"
+
+
+@register("stlcbot", params=STLcBOTParams, summary="STL-KCBS over cBOT (the paper's STLcBOT)")
+class STLcBOT(KCBSPlanner):
+    """STL-KCBS over cBOT (the paper's STLcBOT)."""
+
+
+@register("kcbot", params=KcBOTParams, summary="K-CBS over cBOT (KcBOT)")
+class KcBOT(KCBSPlanner):
+    """K-CBS over cBOT (KcBOT)."""
+
+
+@register("stlrrt", params=STLRRTParams, summary="STL-KCBS over the kinodynamic RRT (STLRRT)")
+class STLRRT(KCBSPlanner):
+    """STL-KCBS over the kinodynamic RRT (STLRRT)."""
+
+
+@register("krrt", params=KRRTParams, summary="K-CBS over the kinodynamic RRT (KRRT)")
+class KRRT(KCBSPlanner):
+    """K-CBS over the kinodynamic RRT (KRRT)."""

@@ -1,0 +1,247 @@
+"""Tests of the multi-robot planners: K-CBS / STL-KCBS (kcbs.py) and prioritized planning."""
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from stlplan.conflicts import Conflict, detect_conflicts
+from stlplan.constraints import ConstraintSet
+from stlplan.planners import make_planner, planner_names
+from stlplan.planners.base import LowLevelPlan, LowLevelPlanner, register
+from stlplan.planners.kcbs import conflict_constraint
+from stlplan.planners.prioritized import priority_order, spec_constraints
+from stlplan.result import Status
+from stlplan.scenario import Robot, Scenario
+from stlplan.verify import verify
+
+MULTI = ("stlcbot", "kcbot", "stlrrt", "krrt", "ppcbot", "pprrt")
+
+
+# --------------------------------------------------------------------------- a test double
+@dataclass(frozen=True)
+class _StraightParams:
+    speed: float = 1.0
+    max_wait: float = 30.0
+
+
+@register("test-straight", params=_StraightParams, summary="test double: straight line, waits at its start")
+class _Straight(LowLevelPlanner):
+    """Straight line at constant speed; waits at its start (whole steps) until the line is clear."""
+
+    def plan(self, robot, scenario, constraints=None, *, seed=0, deadline=None):
+        cs = constraints or ConstraintSet()
+        dt = scenario.dt
+        a, b = robot.start_xy, robot.goal_xy
+        steps = max(1, int(math.ceil(np.hypot(*(b - a)) / (self.params.speed * dt))))
+        tail = max([c.t[-1] for c in cs.items] + [c.t_e for c in cs.items if math.isfinite(c.t_e)] + [0.0])
+        k0 = int(math.ceil(robot.start_time / dt - 1e-9))
+        for wait in range(k0, k0 + int(self.params.max_wait / dt) + 1):
+            k = np.arange(wait + steps + 1)
+            f = np.clip((k - wait) / steps, 0.0, 1.0)[:, None]
+            xy = (1 - f) * a + f * b
+            t = dt * k
+            tt = np.r_[t, np.arange(t[-1] + dt, max(tail, t[-1]) + 2 * dt, dt)]
+            pp = np.vstack([xy, np.broadcast_to(b, (len(tt) - len(t), 2))])
+            if not cs.items or cs.clearance(pp, tt, robot.shape, robot.size).min() > 0.05:
+                th = math.atan2(*(b - a)[::-1])
+                v = np.r_[np.zeros(wait), np.full(steps, np.hypot(*(b - a)) / (steps * dt)), 0.0]
+                S = np.column_stack([xy, np.full(len(t), th), v, np.zeros(len(t))])
+                return LowLevelPlan(Status.SOLVED, t, S, stats={"samples": wait - k0 + 1, "expansions": 1})
+        return LowLevelPlan(Status.FAILED, stats={"samples": int(self.params.max_wait / dt)}, message="blocked")
+
+
+# --------------------------------------------------------------------------- scenarios
+def _sc(robots, name="t", spec=None, bounds=(-4, -4, 4, 4)):
+    return Scenario(name, bounds, tuple(robots), dt=0.1, horizon=40.0, goal_radius=0.3, epsilon=0.05, spec=spec)
+
+
+def _swap():
+    return _sc([Robot("a", (-2.0, 0.0, 0.0), (2.0, 0.0)), Robot("b", (2.0, 0.0, math.pi), (-2.0, 0.0))], "swap")
+
+
+def _cross():
+    return _sc([Robot("a", (-2.0, 0.0, 0.0), (2.0, 0.0)), Robot("b", (0.0, -2.0, math.pi / 2), (0.0, 2.0))],
+               "cross")
+
+
+def _four():
+    # four robots on the diagonals, each to the opposite corner: every path crosses the center
+    c = 2.0
+    pts = [(-c, -c), (c, c), (-c, c), (c, -c)]
+    robots = [Robot(f"r{k}", (*pts[k], math.atan2(-pts[k][1], -pts[k][0])), pts[k ^ 1]) for k in range(4)]
+    return _sc(robots, "four")
+
+
+def _forest12():
+    from stlplan.envs import make_env
+
+    return make_env("forest", 12, seed=0)
+
+
+def _conflict_free(sc, res):
+    return detect_conflicts(sc, res.trajectories, mode="intersect") == []
+
+
+# --------------------------------------------------------------------------- registry
+def test_every_planner_is_registered():
+    names = planner_names()
+    for n in MULTI:
+        assert n in names
+    assert make_planner("stlcbot").params.detection == "stl"
+    assert make_planner("kcbot").params.detection == "intersect"
+    assert make_planner("stlrrt").params.low_level == "rrt"
+    assert make_planner("pprrt").params.low_level == "rrt"
+
+
+# --------------------------------------------------------------------------- solving small cases
+@pytest.mark.parametrize("name", MULTI)
+@pytest.mark.parametrize("case", [_swap, _cross])
+def test_small_cases_are_solved_and_verified(name, case):
+    sc = case()
+    res = make_planner(name).solve(sc, seed=0, time_limit=20.0)
+    assert res.status == Status.SOLVED, res.message
+    assert _conflict_free(sc, res)
+    rep = verify(sc, res)
+    assert rep.success, rep.problems
+    for k in ("low_level_calls", "samples", "expansions"):
+        assert res.stats[k] > 0
+    assert res.metrics["robustness"] is not None
+
+
+@pytest.mark.parametrize("name", ["stlcbot", "kcbot", "ppcbot"])
+def test_four_robots_through_the_center(name):
+    sc = _four()
+    res = make_planner(name).solve(sc, seed=1, time_limit=30.0)
+    assert res.status == Status.SOLVED, res.message
+    assert verify(sc, res).success
+    if name != "ppcbot":
+        assert res.stats["conflicts"] >= 1  # alone, the robots would collide at the center
+
+
+def test_kcbs_stats_and_conflicts_resolved():
+    sc = _swap()
+    res = make_planner("stlcbot").solve(sc, seed=0, time_limit=20.0)
+    for k in ("ct_nodes", "ct_expansions", "conflicts", "merges", "restarts", "low_level_calls", "samples",
+              "expansions"):
+        assert k in res.stats
+    assert res.stats["ct_nodes"] >= 2 and res.stats["conflicts"] >= 1
+
+
+# --------------------------------------------------------------------------- with the test double
+@pytest.mark.parametrize("name", ["stlcbot", "kcbot"])
+def test_double_crossing_resolved_by_waiting(name):
+    sc = _cross()
+    res = make_planner(name, low_level="test-straight").solve(sc, seed=0, time_limit=10.0)
+    assert res.status == Status.SOLVED, res.message
+    assert _conflict_free(sc, res)
+    assert res.stats["conflicts"] >= 1
+    # one of them waited: the sum of arrival times grew beyond the straight-line 8 s
+    assert res.metrics["sum_of_costs"] > 8.0 + 1e-9
+
+
+def test_merge_bound_zero_plans_a_meta_robot():
+    sc = _cross()
+    res = make_planner("stlcbot", low_level="test-straight", merge_bound=0).solve(sc, seed=0, time_limit=10.0)
+    assert res.status == Status.SOLVED, res.message
+    assert res.stats["merges"] >= 1
+    assert _conflict_free(sc, res)
+
+
+def test_low_level_params_pass_through():
+    sc = _cross()
+    res = make_planner("kcbot", low_level="test-straight", low_level_params={"speed": 0.5}).solve(
+        sc, seed=0, time_limit=10.0)
+    assert res.status == Status.SOLVED
+    assert res.metrics["makespan"] >= 8.0  # 4 m at 0.5 m/s
+    bad = make_planner("kcbot", low_level_params={"no_such_param": 1}).solve(sc, seed=0, time_limit=5.0)
+    assert bad.status == Status.ERROR and "no_such_param" in bad.message
+
+
+def test_parked_owner_constraint_runs_forever():
+    sc = _cross()
+    lp = make_planner("test-straight").plan(sc.robots[1], sc, None)
+    c_late = Conflict(0, 1, lp.arrival - 0.2, lp.arrival, -0.1)
+    assert math.isinf(conflict_constraint(sc, c_late, 1, lp, 0.5).t_e)
+    c_early = Conflict(0, 1, 0.5, 1.0, -0.1)
+    con = conflict_constraint(sc, c_early, 1, lp, 0.5)
+    assert (con.t_s, con.t_e, con.margin) == pytest.approx((0.0, 1.5, 0.1))
+    assert con.owner == "b"
+
+
+# --------------------------------------------------------------------------- time limit, determinism
+@pytest.mark.parametrize("name", MULTI)
+def test_time_limit_is_honoured(name):
+    sc = _forest12()
+    make_planner(name).solve(_cross(), seed=0, time_limit=2.0)  # imports and caches out of the way
+    t0 = time.perf_counter()
+    res = make_planner(name).solve(sc, seed=0, time_limit=0.3)
+    wall = time.perf_counter() - t0
+    assert res.status == Status.TIMEOUT, res.message
+    assert wall < 0.6
+    assert res.trajectories == []
+
+
+@pytest.mark.parametrize("name", ["stlcbot", "krrt", "ppcbot"])
+def test_deterministic_for_a_seed(name):
+    sc = _four() if name != "krrt" else _swap()
+    a = make_planner(name).solve(sc, seed=3, time_limit=30.0)
+    b = make_planner(name).solve(sc, seed=3, time_limit=30.0)
+    assert a.status == b.status == Status.SOLVED
+    for ta, tb in zip(a.trajectories, b.trajectories):
+        assert np.array_equal(ta.t, tb.t) and np.array_equal(ta.xy, tb.xy)
+    keep = ("ct_nodes", "conflicts", "low_level_calls", "samples")
+    assert {k: a.stats.get(k) for k in keep} == {k: b.stats.get(k) for k in keep}
+
+
+# --------------------------------------------------------------------------- the spec
+def test_spec_split_into_enforced_and_monitored():
+    sc = _sc(_cross().robots, spec="F[0, 9](reach(a, 0.3)) & G[0, 40](!in_box(b, -0.6, -0.4, 0.6, 0.4)) "
+                                   "& G[0, 40](dist_point(a, 3, 3) > 0.5) & G[0, 40](speed(a) < 2)")
+    s = spec_constraints(sc)
+    assert len(s.reach[0]) == 1 and s.reach[0][0].radius == pytest.approx(0.3) and s.reach[0][0].t_e == 9.0
+    assert len(s.avoid[1]) == 2  # the 1.2 x 0.8 box as two 0.8 squares
+    assert len(s.avoid[0]) == 1
+    assert s.monitored == ["G[0, 40] (speed(a) <= 2)"]
+    assert "not enforced (monitored only)" in s.message()
+
+
+def test_spec_avoid_region_is_enforced():
+    # b's straight path goes through the box; it must go around (or wait until it is lifted)
+    spec = "G[0, 40](!in_box(b, -0.6, -0.4, 0.6, 0.4)) & F[0, 30](dist_goal(a) < 0.3)"
+    sc = _sc(_cross().robots, spec=spec)
+    res = make_planner("stlcbot").solve(sc, seed=0, time_limit=20.0)
+    assert res.status == Status.SOLVED, res.message
+    rep = verify(sc, res)
+    assert rep.success, rep.problems
+    tb = res.trajectory("b")
+    inside = (np.abs(tb.x) < 0.6) & (np.abs(tb.y) < 0.4)
+    assert not inside.any()
+    assert "spec enforced" in res.message
+
+
+# --------------------------------------------------------------------------- prioritized planning
+def test_priority_is_longest_lower_bound_first():
+    sc = _sc([Robot("a", (-1.0, 0.0, 0.0), (1.0, 0.0)), Robot("b", (-3.0, 2.0, 0.0), (3.0, 2.0)),
+              Robot("c", (0.0, -3.0, 0.0), (0.0, 0.0))])
+    assert priority_order(sc) == [1, 2, 0]
+    assert priority_order(sc, quick=True) == [1, 2, 0]
+
+
+def test_pp_with_the_double_waits_for_higher_priority():
+    sc = _cross()
+    res = make_planner("ppcbot", low_level="test-straight").solve(sc, seed=0, time_limit=10.0)
+    assert res.status == Status.SOLVED
+    assert _conflict_free(sc, res)
+
+
+def test_parameters_are_checked_and_policies_run():
+    for bad in ({"detection": "nope"}, {"focal_weight": 0.5}, {"conflict_order": "x"}, {"restart_on": "x"}):
+        with pytest.raises(ValueError):
+            make_planner("stlcbot", **bad)
+    sc = _cross()
+    for kw in ({"conflict_order": "earliest"}, {"restart_on": "failure"}, {"focal_weight": 1.0}):
+        res = make_planner("stlcbot", low_level="test-straight", **kw).solve(sc, seed=0, time_limit=10.0)
+        assert res.status == Status.SOLVED and _conflict_free(sc, res)
