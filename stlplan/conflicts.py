@@ -652,15 +652,22 @@ def detect_conflicts(scenario: Scenario, trajectories: Sequence | None = None, *
     return out
 
 
-def select_conflict(conflicts: Sequence[Conflict], mode: str = "stl") -> Conflict | None:
+def select_conflict(conflicts: Sequence[Conflict], mode: str = "stl", window: float = 2.0) -> Conflict | None:
     """The conflict a conflict-based planner resolves first.
 
     ``"stl"``: the most negative robustness (ties: earliest start, then the
     lowest pair); pairs whose robustness stays >= 0 were never reported, so
-    they are pruned. ``"intersect"``: the earliest start (ties: lowest pair).
+    they are pruned. ``"stl-window"``: among the conflicts that start within
+    ``window`` seconds of the earliest one, the most negative robustness
+    (early conflicts first, as in K-CBS, and robustness orders those that are
+    about simultaneous). ``"intersect"``: the earliest start (ties: lowest pair).
     """
     if not conflicts:
         return None
+    if mode == "stl-window":
+        t0 = min(c.t_s for c in conflicts)
+        return min((c for c in conflicts if c.t_s <= t0 + window + 1e-9),
+                   key=lambda c: (c.robustness, c.t_s, c.i, c.j))
     if mode == "stl":
         return min(conflicts, key=lambda c: (c.robustness, c.t_s, c.i, c.j))
     return min(conflicts, key=lambda c: (c.t_s, c.i, c.j))

@@ -33,6 +33,32 @@ _MOVES = [(1, 0), (0, 1), (1, 1), (1, -1), (1, 2), (2, 1), (1, -2), (2, -1)]  # 
 _CACHE: dict = {}
 
 
+_FREE_CACHE: dict = {}
+
+
+def _free_mask(scenario: Scenario, shape: str, size: float, margin: float, h: float, gx, gy) -> np.ndarray:
+    """Grid cells where the footprint clears the static obstacles (cached per scenario and footprint)."""
+    key = (id(scenario), shape, size, margin, h)
+    hit = _FREE_CACHE.get(key)
+    if hit is not None and hit[0] is scenario:
+        return hit[1]
+    world = World(scenario)
+    need = scenario.epsilon + margin
+    nx, ny = len(gx), len(gy)
+    # evaluate the clearance tile by tile so that each tile only meets its nearby obstacles
+    free = np.empty((nx, ny), bool)
+    T = 24
+    for a in range(0, nx, T):
+        for b in range(0, ny, T):
+            Pt = np.stack(np.meshgrid(gx[a:a + T], gy[b:b + T], indexing="ij"), axis=-1)
+            c = world.clearance(Pt.reshape(-1, 2), shape, size, cap=need + h)
+            free[a:a + T, b:b + T] = (c > need).reshape(Pt.shape[:2])
+    if len(_FREE_CACHE) > 64:
+        _FREE_CACHE.clear()
+    _FREE_CACHE[key] = (scenario, free)
+    return free
+
+
 class CostToGo:
     """Geodesic distance-to-goal field on a grid.
 
@@ -64,16 +90,7 @@ class CostToGo:
         gx = xmin + h * np.arange(nx)
         gy = ymin + h * np.arange(ny)
         X, Y = np.meshgrid(gx, gy, indexing="ij")
-        world = World(scenario)
-        need = scenario.epsilon + margin
-        # evaluate the clearance tile by tile so that each tile only meets its nearby obstacles
-        free = np.empty((nx, ny), bool)
-        T = 24
-        for a in range(0, nx, T):
-            for b in range(0, ny, T):
-                Pt = np.stack(np.meshgrid(gx[a:a + T], gy[b:b + T], indexing="ij"), axis=-1)
-                c = world.clearance(Pt.reshape(-1, 2), shape, size, cap=need + h)
-                free[a:a + T, b:b + T] = (c > need).reshape(Pt.shape[:2])
+        free = _free_mask(scenario, shape, size, margin, h, gx, gy)
         goal = np.asarray(goal, float)
         idx = np.arange(nx * ny).reshape(nx, ny)
         rows, cols, w = [], [], []

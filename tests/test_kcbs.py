@@ -31,7 +31,7 @@ class _StraightParams:
 class _Straight(LowLevelPlanner):
     """Straight line at constant speed; waits at its start (whole steps) until the line is clear."""
 
-    def plan(self, robot, scenario, constraints=None, *, seed=0, deadline=None):
+    def plan(self, robot, scenario, constraints=None, *, seed=0, deadline=None, warm=None):
         cs = constraints or ConstraintSet()
         dt = scenario.dt
         a, b = robot.start_xy, robot.goal_xy

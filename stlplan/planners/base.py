@@ -146,7 +146,10 @@ class LowLevelPlanner(Planner):
     """
 
     def plan(self, robot: Robot, scenario: Scenario, constraints: ConstraintSet | None = None, *,
-             seed: int = 0, deadline: Deadline | float | None = None) -> LowLevelPlan:  # pragma: no cover
+             seed: int = 0, deadline: Deadline | float | None = None,
+             warm: LowLevelPlan | None = None) -> LowLevelPlan:  # pragma: no cover
+        """Plan ``robot`` under ``constraints``; ``warm`` is a previous plan of it that a
+        planner may reuse (keep it if still valid, replan only its tail); others ignore it."""
         raise NotImplementedError
 
     def _solve(self, scenario: Scenario, *, seed: int, deadline: Deadline) -> Result:

@@ -82,6 +82,9 @@ class CBOTParams:
         Cholesky serves them all (faster, see bench/RESULTS.md).
     explore_prob : float
         Share of exploratory choices (a random likely-feasible candidate).
+    revisit_explore_prob : float
+        Share of exploratory choices at a node that already has children
+        (the search came back to it after a dead end).
     smooth_weight : float
         Weight of ``||z||^2`` in J (penalizes control changes: smoothness).
     heading_weight : float
@@ -96,6 +99,12 @@ class CBOTParams:
         Extra clearance (m) demanded beyond ``epsilon`` and the between-samples margin.
     max_fails : int
         Failed extensions after which a node is no longer a valid parent.
+    replan_backoff : float
+        With a warm plan, seconds before its first constraint violation at
+        which the kept prefix ends and the new tree is rooted.
+    warm_share : float
+        Share of the time budget given to the warm (partial) replan before
+        falling back to a plan from the start.
     max_nodes : int
         Tree size at which the search gives up (``failed``).
     field_resolution : float or None
@@ -113,11 +122,14 @@ class CBOTParams:
     hyper_iters: int = 3
     shared_kernel: bool = False
     explore_prob: float = 0.05
+    revisit_explore_prob: float = 0.5
     smooth_weight: float = 0.02
     heading_weight: float = 0.5
     length_weight: float = 0.5
     margin: float = 0.01
     max_fails: int = 3
+    replan_backoff: float = 3.0
+    warm_share: float = 0.5
     max_nodes: int = 20000
     field_resolution: float | None = None
 
@@ -207,8 +219,11 @@ class _Tree:
         self.seg = [None]  # states from parent (exclusive) to node (inclusive), (ext, 5)
         self.fails = [0]
         self.theta = [None]
+        self.children = [0]
 
     def add(self, S, k, parent, seg, theta):
+        self.children[parent] += 1
+        self.children.append(0)
         self.S.append(S)
         self.k.append(k)
         self.parent.append(parent)
@@ -234,14 +249,56 @@ class CBOTPlanner(LowLevelPlanner):
     """cBOT: constrained Bayesian-optimization tree search (one robot)."""
 
     def plan(self, robot: Robot, scenario: Scenario, constraints: ConstraintSet | None = None, *,
-             seed: int = 0, deadline: Deadline | float | None = None) -> LowLevelPlan:
-        """Plan one robot under time-indexed ``constraints``; see the module docstring."""
+             seed: int = 0, deadline: Deadline | float | None = None,
+             warm: LowLevelPlan | None = None) -> LowLevelPlan:
+        """Plan one robot under time-indexed ``constraints``; see the module docstring.
+
+        ``warm``: a previous plan of this robot (a multi-robot planner's replan
+        after adding a constraint). If it still meets every constraint it is
+        returned as it is; otherwise its prefix up to ``replan_backoff``
+        seconds before the first violation is kept and the tree is rooted
+        there (a share ``warm_share`` of the time budget), falling back to a
+        plan from the start.
+        """
         if not isinstance(deadline, Deadline):
             deadline = Deadline(deadline)
+        cons = constraints or ConstraintSet()
         with single_threaded_blas():
-            return self._plan(robot, scenario, constraints or ConstraintSet(), seed, deadline)
+            if warm is not None and warm:
+                pb = _Problem(robot, scenario, cons, self.params)
+                kr = self._warm_root(pb, warm)
+                if kr is None:
+                    st = dict(warm.stats)
+                    st.update({"samples": 0, "expansions": 0, "tree_nodes": 0, "warm": "kept"})
+                    return LowLevelPlan(Status.SOLVED, warm.t, warm.states, stats=st)
+                lp = self._plan(robot, scenario, cons, seed, deadline.sub(self.params.warm_share * deadline.remaining()),
+                                prefix=warm.states[:kr + 1])
+                if lp or deadline.expired():
+                    lp.stats["warm"] = f"replanned from t={kr * scenario.dt:.1f} s"
+                    return lp
+                back = lp.stats
+                lp = self._plan(robot, scenario, cons, seed + 1, deadline)
+                for k in ("samples", "expansions", "gp_fits", "failures"):
+                    lp.stats[k] = lp.stats.get(k, 0) + back.get(k, 0)
+                lp.stats["warm"] = "fell back to a full plan"
+                return lp
+            return self._plan(robot, scenario, cons, seed, deadline)
 
-    def _plan(self, robot, scenario, cons, seed, deadline) -> LowLevelPlan:
+    def _warm_root(self, pb: "_Problem", warm: LowLevelPlan) -> int | None:
+        """None when ``warm`` meets every constraint, else the step to replan from."""
+        r = pb.robot
+        k0 = int(math.ceil(r.start_time / pb.dt - 1e-9))
+        bad = np.empty(0, int)
+        if pb.cons.items:
+            cc = pb.cons.clearance(warm.xy, warm.t, r.shape, r.size)
+            bad = np.flatnonzero(cc <= pb.con_need())
+        if len(bad) == 0 and pb.parked_ok(warm.xy[-1], warm.t[-1]):
+            return None
+        kv = int(bad[0]) if len(bad) else len(warm.t) - 1
+        back = int(round(self.params.replan_backoff / pb.dt))
+        return max(k0, kv - back)
+
+    def _plan(self, robot, scenario, cons, seed, deadline, prefix=None) -> LowLevelPlan:
         P: CBOTParams = self.params
         rng = np.random.default_rng(seed)
         pb = _Problem(robot, scenario, cons, P)
@@ -260,16 +317,20 @@ class CBOTPlanner(LowLevelPlanner):
             t = dt * np.arange(len(states))
             return LowLevelPlan(status, t, states, stats=stats, message=msg)
 
-        tree = _Tree(S0, k0)
-        # the robot holds its start until start_time: that stretch must be clear too
-        if k0 > 0:
-            hold = np.broadcast_to(S0, (k0 + 1, 5))[None]
-            th = dt * np.arange(k0 + 1)
-            if np.min(pb.static_clear(hold, th)) <= pb.obs_need - pb.step_margin:
-                return done(Status.FAILED, "start blocked before start_time")
-            cc = pb.con_clear(hold, th)
-            if cc is not None and np.min(cc) <= pb.con_need():
-                return done(Status.FAILED, "start blocked by a constraint before start_time")
+        if prefix is None:
+            # the robot holds its start until start_time: that stretch must be clear too
+            prefix = np.broadcast_to(S0, (k0 + 1, 5)).copy()
+            tree = _Tree(S0, k0)
+            if k0 > 0:
+                th = dt * np.arange(k0 + 1)
+                if np.min(pb.static_clear(prefix[None], th)) <= pb.obs_need - pb.step_margin:
+                    return done(Status.FAILED, "start blocked before start_time")
+                cc = pb.con_clear(prefix[None], th)
+                if cc is not None and np.min(cc) <= pb.con_need():
+                    return done(Status.FAILED, "start blocked by a constraint before start_time")
+        else:
+            tree = _Tree(prefix[-1].copy(), len(prefix) - 1)
+        kroot = len(prefix) - 1
 
         Ubase = _unit_points(P.n_samples, seed)
         Ucand = _unit_points(P.n_candidates, seed + 1)
@@ -302,8 +363,7 @@ class CBOTPlanner(LowLevelPlanner):
             return br
 
         if (br := goal_reached(0)) is not None:
-            states = np.concatenate([np.broadcast_to(S0, (k0 + 1, 5)), br[1:]])
-            return done(Status.SOLVED, states=states)
+            return done(Status.SOLVED, states=np.concatenate([prefix, br[1:]]))
 
         while True:
             if deadline.expired():
@@ -367,7 +427,9 @@ class CBOTPlanner(LowLevelPlanner):
             # 3. roll out the chosen control; keep it when it is truly feasible and no worse than the
             #    incumbent (the best feasible sample), otherwise take the incumbent: the GP proposes,
             #    the rollout decides
-            explore = rng.random() < P.explore_prob
+            # a node searched from again (after a failure elsewhere) explores more: the greedy
+            # choice from it already led into a dead end once
+            explore = rng.random() < (P.revisit_explore_prob if tree.children[cur] else P.explore_prob)
             if explore:
                 pof = probability_of_feasibility(mu[:, 1:], sd[:, 1:])
                 okc = np.flatnonzero(pof > 0.5)
@@ -402,9 +464,7 @@ class CBOTPlanner(LowLevelPlanner):
             br = goal_reached(new)
             if br is not None:
                 path = tree.path_states(new)
-                states = np.concatenate([np.broadcast_to(S0, (k0, 5)), path, br[1:]]) if k0 > 0 else \
-                    np.concatenate([path, br[1:]])
-                return done(Status.SOLVED, states=states)
+                return done(Status.SOLVED, states=np.concatenate([prefix[:kroot], path, br[1:]]))
             cur = new
 
     @staticmethod
@@ -430,9 +490,15 @@ class CBOTPlanner(LowLevelPlanner):
 
     @staticmethod
     def _random_parent(tree: _Tree, rng, max_k: int, max_fails: int = 3) -> int:
+        """A random valid node: a time step drawn uniformly among those the valid nodes
+        occupy, then a node at that step. Stratifying by time keeps early nodes (few, but
+        where a detour around a time-indexed constraint must start) as likely as late ones."""
         fails = np.asarray(tree.fails)
         ks = np.asarray(tree.k)
         valid = np.flatnonzero((fails < max_fails) & (ks <= max_k))
         if len(valid) == 0:
             return -1
-        return int(rng.choice(valid))
+        steps = np.unique(ks[valid])
+        k = steps[rng.integers(len(steps))]
+        at = valid[ks[valid] == k]
+        return int(at[rng.integers(len(at))])

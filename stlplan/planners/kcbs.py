@@ -151,16 +151,26 @@ class KCBSParams:
         the one with the fewest conflicts; 1 is plain lowest-cost-first.
     conflict_order : str or None
         Which conflict a node is split on: ``"robustness"`` (most negative
-        first, ties earliest) or ``"earliest"``; None: the detection's own
-        rule (``"robustness"`` for ``"stl"``, ``"earliest"`` for
-        ``"intersect"``).
+        first, ties earliest), ``"robustness-window"`` (most negative among
+        those starting within ``order_window`` s of the earliest) or
+        ``"earliest"``; None: the detection's own rule
+        (``"robustness-window"`` for ``"stl"``, ``"earliest"`` for
+        ``"intersect"``). Measured in bench/RESULTS.md: plain most-negative
+        first builds about 1.5x more constraint-tree nodes on the crowded
+        cross-hall than earliest-first; the window keeps the robustness order
+        and most of that gain.
+    order_window : float
+        The window of ``"robustness-window"``, seconds.
+    warm_replan : bool
+        Replans start from the robot's current plan (the low level keeps its
+        part before the new constraint when it can; see ``CBOTPlanner.plan``).
     """
 
     low_level: str = "cbot"
     low_level_params: dict = field(default_factory=dict)
     detection: str = "stl"
     merge_bound: int = 25
-    pad_steps: int = 5
+    pad_steps: int = 10
     low_level_time: float = 5.0
     node_budget: int = 2000
     tree_time: float | None = None
@@ -172,14 +182,17 @@ class KCBSParams:
     between: bool = True
     focal_weight: float = 1.2
     conflict_order: str | None = None
+    warm_replan: bool = True
+    order_window: float = 1.0
 
     def __post_init__(self):
         if not self.focal_weight >= 1.0:
             raise ValueError(f"focal_weight must be >= 1, got {self.focal_weight!r}")
         if self.detection not in ("stl", "intersect"):
             raise ValueError(f"detection must be 'stl' or 'intersect', got {self.detection!r}")
-        if self.conflict_order not in (None, "robustness", "earliest"):
-            raise ValueError(f"conflict_order must be None, 'robustness' or 'earliest', got {self.conflict_order!r}")
+        if self.conflict_order not in (None, "robustness", "robustness-window", "earliest"):
+            raise ValueError("conflict_order must be None, 'robustness', 'robustness-window' or 'earliest', "
+                             f"got {self.conflict_order!r}")
         if self.restart_on not in ("exhausted", "failure"):
             raise ValueError(f"restart_on must be 'exhausted' or 'failure', got {self.restart_on!r}")
         if self.merge_bound < 0:
@@ -274,8 +287,8 @@ class _Search:
         self.stats = {"ct_nodes": 0, "ct_expansions": 0, "conflicts": 0, "merges": 0, "merge_failures": 0,
                       "restarts": 0, "detect_s": 0.0}
         self.ids = itertools.count()
-        order = P.conflict_order or ("robustness" if P.detection == "stl" else "earliest")
-        self.order = "stl" if order == "robustness" else "intersect"  # select_conflict's names
+        order = P.conflict_order or ("robustness-window" if P.detection == "stl" else "earliest")
+        self.order = {"robustness": "stl", "robustness-window": "stl-window", "earliest": "intersect"}[order]
 
     # ------------------------------------------------------------------ helpers
     def _detect(self, plans, involving=None) -> list[Conflict]:
@@ -301,13 +314,18 @@ class _Search:
         self.stats["ct_nodes"] += 1
         return node
 
-    def _replan(self, members, cons, seed: int):
-        """Plans of ``members`` under ``cons``: one robot alone, or a meta-robot."""
+    def _replan(self, members, cons, seed: int, current=None):
+        """Plans of ``members`` under ``cons``: one robot alone, or a meta-robot.
+
+        ``current``: the node's plans; a single robot's replan is warm-started
+        from its current plan (the low level may keep the part before the new
+        constraint) when ``warm_replan`` is on."""
         P = self.P
         members = sorted(members)
         if len(members) == 1:
             r = members[0]
-            lp = self.team.plan(r, cons[r], seed)
+            warm = current[r] if (current is not None and P.warm_replan) else None
+            lp = self.team.plan(r, cons[r], seed, warm=warm)
             return {r: lp} if lp else None
         return plan_group(self.team, members, cons, seed=seed, orders=P.group_orders, start_guard=P.start_guard,
                           mode=P.detection, between=P.between)
@@ -356,7 +374,7 @@ class _Search:
                 return Status.FAILED, f"tree time {P.tree_time} s reached"
             node = self._pop(open_)
             self.stats["ct_expansions"] += 1
-            c = select_conflict(node.conflicts, self.order)
+            c = select_conflict(node.conflicts, self.order, P.order_window)
             if c is None:
                 return Status.SOLVED, node
             self.stats["conflicts"] += 1
@@ -378,7 +396,7 @@ class _Search:
                 cons = list(node.cons)
                 cons[a] = node.cons[a] + (con,)
                 members = node.group[a]
-                new = self._replan(members, cons, derive_seed(seed, restart, node.id, a))
+                new = self._replan(members, cons, derive_seed(seed, restart, node.id, a), node.plans)
                 if new is None:
                     if P.restart_on == "failure" and not deadline.expired():
                         return Status.FAILED, f"replan of {sc.robots[a].name} failed"

@@ -223,11 +223,14 @@ class Team:
         self.spec = spec_constraints(scenario)
         self.stats = {"low_level_calls": 0, "low_level_failures": 0, "samples": 0, "expansions": 0}
 
-    def plan(self, r: int, cons, seed: int) -> LowLevelPlan:
-        """Plan robot ``r`` under ``cons`` (MovingFootprints) plus its spec constraints."""
+    def plan(self, r: int, cons, seed: int, warm: LowLevelPlan | None = None) -> LowLevelPlan:
+        """Plan robot ``r`` under ``cons`` (MovingFootprints) plus its spec constraints.
+
+        ``warm``: its current plan, which the low-level planner may reuse."""
         sc = self.scenario
         cs = ConstraintSet(list(self.spec.avoid[r]) + list(cons), list(self.spec.reach[r]))
-        lp = self.low.plan(sc.robots[r], sc, cs, seed=seed, deadline=self.deadline.sub(self.call_time))
+        kw = {"warm": warm} if warm is not None else {}
+        lp = self.low.plan(sc.robots[r], sc, cs, seed=seed, deadline=self.deadline.sub(self.call_time), **kw)
         st = self.stats
         st["low_level_calls"] += 1
         v = lp.stats.get("samples", 0)

@@ -434,8 +434,11 @@ class _RRTBase(LowLevelPlanner):
     Params = RRTParams
 
     def plan(self, robot: Robot, scenario: Scenario, constraints: ConstraintSet | None = None, *,
-             seed: int = 0, deadline: Deadline | float | None = None) -> LowLevelPlan:
-        """Plan ``robot`` alone under time-indexed ``constraints`` (see the module docstring)."""
+             seed: int = 0, deadline: Deadline | float | None = None,
+             warm: LowLevelPlan | None = None) -> LowLevelPlan:
+        """Plan ``robot`` alone under time-indexed ``constraints`` (see the module docstring).
+
+        ``warm`` is ignored: the RRTs always plan from the start, as K-CBS's RRT does."""
         P: RRTParams = self.params
         deadline = _as_deadline(deadline, P)
         t_start = time.perf_counter()
