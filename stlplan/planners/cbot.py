@@ -38,6 +38,7 @@ so slowing down and waiting (``v_min = 0``) are possible.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -74,8 +75,10 @@ class CBOTParams:
     lengthscale, noise_var : float
         Start hyperparameters of the SE-ARD kernel (normalized window units).
     hyper_every, hyper_iters : int
-        Every ``hyper_every`` windows, ``hyper_iters`` L-BFGS steps on the
-        marginal likelihood, warm-started from the previous fit.
+        Hyperparameters by marginal likelihood: on the first window and then
+        every ``hyper_every`` windows, ``hyper_iters`` L-BFGS steps
+        warm-started from the previous fit (in between the previous
+        hyperparameters are reused).
     shared_kernel : bool
         False (the paper): one GP per model (J and each c_k), each with its
         own hyperparameters. True: the models share one kernel, so one
@@ -134,12 +137,19 @@ class CBOTParams:
     field_resolution: float | None = None
 
 
-def _unit_points(n: int, seed: int) -> np.ndarray:
-    """n space-filling points in [0, 1)^2 (scrambled Sobol)."""
+@functools.lru_cache(maxsize=256)
+def _unit_points_cached(n: int, seed: int) -> np.ndarray:
     from scipy.stats import qmc
 
     m = int(math.ceil(math.log2(max(n, 2))))
-    return qmc.Sobol(d=2, scramble=True, seed=seed).random_base2(m)[:n]
+    U = qmc.Sobol(d=2, scramble=True, seed=seed).random_base2(m)[:n]
+    U.setflags(write=False)
+    return U
+
+
+def _unit_points(n: int, seed: int) -> np.ndarray:
+    """n space-filling points in [0, 1)^2 (scrambled Sobol, one scramble per seed)."""
+    return _unit_points_cached(int(n), int(seed) % 4096)
 
 
 class _Problem:
@@ -400,6 +410,8 @@ class CBOTPlanner(LowLevelPlanner):
             J, C = self._evaluate(pb, X, tk, Z)
             # 2. GP models (one for J, one per constraint) and CEI on the dense set
             Y = np.column_stack([J, C])
+            # hyperparameters: a few warm-started L-BFGS steps on the marginal likelihood on the first
+            # window and every hyper_every windows after it
             opt = "lbfgs" if (P.hyper_every > 0 and it % P.hyper_every == 1) else None
             cmd_all = np.vstack([cmd, window(Ucand)])
             Zall = 2.0 * (cmd_all - lo) / span - 1.0
@@ -495,7 +507,9 @@ class CBOTPlanner(LowLevelPlanner):
         where a detour around a time-indexed constraint must start) as likely as late ones."""
         fails = np.asarray(tree.fails)
         ks = np.asarray(tree.k)
-        valid = np.flatnonzero((fails < max_fails) & (ks <= max_k))
+        ok = fails < max_fails
+        ok[0] = fails[0] < 10 * max_fails  # the root is the last resort: it gets more tries
+        valid = np.flatnonzero(ok & (ks <= max_k))
         if len(valid) == 0:
             return -1
         steps = np.unique(ks[valid])

@@ -161,6 +161,14 @@ class KCBSParams:
         and most of that gain.
     order_window : float
         The window of ``"robustness-window"``, seconds.
+    yield_span : float or None
+        If set, a conflict's constraint lasts at least this many seconds from
+        its (padded) start: the constrained robot yields to the other for
+        longer than the conflict (fewer repeated conflicts of one pair).
+    merge_on_deadlock : bool
+        When neither child of a conflict can be planned (each robot is
+        boxed in by the other, e.g. two starts side by side), merge the pair
+        at once instead of dropping the node.
     warm_replan : bool
         Replans start from the robot's current plan (the low level keeps its
         part before the new constraint when it can; see ``CBOTPlanner.plan``).
@@ -184,6 +192,8 @@ class KCBSParams:
     conflict_order: str | None = None
     warm_replan: bool = True
     order_window: float = 1.0
+    merge_on_deadlock: bool = True
+    yield_span: float | None = None
 
     def __post_init__(self):
         if not self.focal_weight >= 1.0:
@@ -215,10 +225,16 @@ class _Node:
         return (self.cost, self.length, self.id)
 
 
-def conflict_constraint(scenario: Scenario, c: Conflict, owner: int, plan: LowLevelPlan, pad: float):
-    """The constraint "avoid ``owner``'s footprint along its plan during the padded conflict"."""
+def conflict_constraint(scenario: Scenario, c: Conflict, owner: int, plan: LowLevelPlan, pad: float,
+                        span: float | None = None):
+    """The constraint "avoid ``owner``'s footprint along its plan during the padded conflict".
+
+    ``span`` (seconds): the constraint lasts at least that long from its start
+    (the constrained robot yields for longer than the conflict itself)."""
     t_s = max(0.0, c.t_s - pad)
     t_e = c.t_e + pad
+    if span is not None:
+        t_e = max(t_e, t_s + span)
     if t_e >= plan.arrival - 1e-9:
         t_e = math.inf  # the owner is parked at its goal from then on
     return trajectory_constraint(scenario, owner, plan, t_s, t_e)
@@ -389,10 +405,11 @@ class _Search:
                 elif P.restart_on == "failure" and not deadline.expired():
                     return Status.FAILED, "meta-robot could not be planned"
                 continue
+            made = 0
             for a, b in ((c.i, c.j), (c.j, c.i)):
                 if deadline.expired():
                     return Status.TIMEOUT, "search"
-                con = conflict_constraint(sc, c, b, node.plans[b], pad)
+                con = conflict_constraint(sc, c, b, node.plans[b], pad, P.yield_span)
                 cons = list(node.cons)
                 cons[a] = node.cons[a] + (con,)
                 members = node.group[a]
@@ -410,6 +427,13 @@ class _Search:
                 child = self._finish_node(child, node, set(members))
                 heapq.heappush(open_, (child.key(), child))
                 generated += 1
+                made += 1
+            if made == 0 and gi != gj and P.merge_on_deadlock:
+                # neither robot can be replanned around the other: plan the pair jointly
+                child = self._merge(node, gi | gj, derive_seed(seed, restart, node.id, 0xD1))
+                if child is not None:
+                    heapq.heappush(open_, (child.key(), child))
+                    generated += 1
         return Status.FAILED, "open list empty"
 
     def _pop(self, open_: list) -> _Node:
