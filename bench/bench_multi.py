@@ -60,6 +60,17 @@ def _run_one(env, n, seed, planner, time_limit, q):
                "runtime_s": None, "message": f"{type(e).__name__}: {e}"[:300]})
 
 
+def _warm_up():
+    """Import everything and compile numba's rollouts once in the parent: forked runs inherit them."""
+    from stlplan.envs import make_env
+    from stlplan.planners import make_planner
+
+    sc = make_env("empty", 1, 0)
+    make_planner("cbot").plan(sc.robots[0], sc, seed=0, deadline=5.0)
+    make_planner("rrt").plan(sc.robots[0], sc, seed=0, deadline=1.0)
+    import stlplan.verify  # noqa: F401
+
+
 def run_guarded(env, n, seed, planner, time_limit):
     ctx = mp.get_context("fork")
     q = ctx.Queue()
@@ -172,18 +183,20 @@ def main(argv=None):
     ap.add_argument("--sizes", default=",".join(map(str, SIZES)))
     ap.add_argument("--seeds", default="0-9")
     ap.add_argument("--time-limit", type=float, default=60.0)
-    ap.add_argument("--out", default="bench/out/multi.jsonl")
+    ap.add_argument("--out", default="bench/out/multi.jsonl",
+                    help="records file; --table/--plot accept several, comma-separated")
     ap.add_argument("--table", action="store_true", help="print the table of the records in --out and exit")
     ap.add_argument("--plot", default=None, help="draw the figure of the records in --out to this file and exit")
     a = ap.parse_args(argv)
     if a.table or a.plot:
-        recs = load(a.out)
+        recs = [r for path in a.out.split(",") for r in load(path)]
         if a.table:
             print(table(recs))
         if a.plot:
             plot(recs, a.plot)
         return
     os.makedirs(os.path.dirname(a.out) or ".", exist_ok=True)
+    _warm_up()
     done = {(r["env"], r["n"], r["seed"], r["planner"]) for r in load(a.out)}
     for env in a.envs.split(","):
         for n in _parse_range(a.sizes):
