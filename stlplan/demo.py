@@ -150,9 +150,13 @@ def run_demo(out: str | Path = "demo", planner: str | None = None, seed: int = 0
         say(f"note: {note}")
     say(f"planner {name}, seed {seed}, time limit {time_limit:g} s")
     save_scenario(sc, paths["scenario"])
+    from .planners import warm_up
+
+    warm = warm_up()  # one-time compilation (numba) and imports stay out of the planning time
     res = pl.solve(sc, seed=seed, time_limit=time_limit)
     save_result(res, paths["result"])
-    say(f"status: {res.status.value} in {res.runtime_s * 1000:.0f} ms" + (f" ({res.message})" if res.message else ""))
+    say(f"status: {res.status.value} in {res.runtime_s * 1000:.0f} ms of planning (after {warm:.2f} s of one-time "
+        "warm-up)" + (f" ({res.message})" if res.message else ""))
 
     rep = None
     if res.status == Status.SOLVED:

@@ -26,7 +26,10 @@ from stlplan.importers import (
 )
 from stlplan.scenario import PolygonObstacle, SingleIntegrator, scenario_from_dict, scenario_to_dict
 
-DATA = stgcs_data_dir()
+try:
+    DATA = stgcs_data_dir()
+except ScenarioError:  # the ST-GCS data ship in ../shared beside a checkout, not with the package
+    pytest.skip("ST-GCS anchor data (shared/anchors/stgcs) not found beside this checkout", allow_module_level=True)
 
 
 def _json(name):

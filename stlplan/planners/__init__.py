@@ -4,7 +4,7 @@
 """
 
 from .base import (Deadline, LowLevelPlan, LowLevelPlanner, Planner, make_planner, planner_info,
-                   planner_names, register)
+                   planner_names, register, warm_up)
 
 __all__ = ["Deadline", "LowLevelPlan", "LowLevelPlanner", "Planner", "make_planner", "planner_info",
-           "planner_names", "register"]
+           "planner_names", "register", "warm_up"]

@@ -31,7 +31,7 @@ from ..scenario import Robot, Scenario
 
 __all__ = [
     "Deadline", "LowLevelPlan", "Planner", "LowLevelPlanner", "register", "make_planner",
-    "planner_names", "planner_info", "trajectory_metrics", "finish_result",
+    "planner_names", "planner_info", "trajectory_metrics", "finish_result", "warm_up",
 ]
 
 _REGISTRY: dict[str, tuple[type, type, str]] = {}
@@ -168,6 +168,20 @@ class LowLevelPlanner(Planner):
             trajs.append(Trajectory.from_states(r.name, lp.t, lp.states))
         msg = "each robot planned alone, ignoring the other robots" if n > 1 else ""
         return Result(scenario.name, self.name, Status.SOLVED, trajs, message=msg, stats=stats)
+
+
+def warm_up() -> float:
+    """Compile and import what the planners use on first call (numba's RK4 rollouts, scipy's
+    Sobol sets, the GP's LAPACK wrappers) with a tiny plan, so that timed solves measure
+    planning, not one-time start-up. Returns the seconds it took."""
+    t0 = time.perf_counter()
+    from ..scenario import scenario_from_dict
+
+    sc = scenario_from_dict({"format": "stlplan.scenario/1", "name": "warm-up", "bounds": [0, 0, 4, 4],
+                             "obstacles": [{"type": "box", "center": [2, 2], "size": [0.4, 0.4]}],
+                             "robots": [{"name": "a", "start": [0.5, 0.5, 0], "goal": [3.5, 3.5]}]})
+    make_planner("cbot").plan(sc.robots[0], sc, seed=0, deadline=2.0)
+    return time.perf_counter() - t0
 
 
 def register(name: str, *, params: type | None = None, summary: str = "") -> Callable[[type], type]:
