@@ -55,7 +55,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..constraints import ConstraintSet
-from ..dynamics import accel_toward, rk4_step
+from ..dynamics import rk4_step, rollout_commands
 from ..geometry import World, pair_clearance
 from ..result import Status
 from ..scenario import Robot, Scenario, Unicycle
@@ -197,15 +197,7 @@ class _Problem:
         lim, h = self.lim, self.dt
         cmd = np.zeros((len(S), 2))
         cmd[:, 0] = lim.v_min
-        out = np.empty((len(S), n + 1, 5))
-        out[:, 0] = S
-        X = S.copy()
-        for j in range(n):
-            a, al = accel_toward(X, cmd, h, lim)
-            X = rk4_step(X, a, al, h)
-            X[:, 3] = np.clip(X[:, 3], lim.v_min, lim.v_max)
-            X[:, 4] = np.clip(X[:, 4], -lim.omega_max, lim.omega_max)
-            out[:, j + 1] = X
+        out = rollout_commands(S, cmd, n, h, lim)
         if n > 0:
             last = self.brake_steps(S)
             for b in range(len(S)):
