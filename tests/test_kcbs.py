@@ -245,3 +245,28 @@ def test_parameters_are_checked_and_policies_run():
     for kw in ({"conflict_order": "earliest"}, {"restart_on": "failure"}, {"focal_weight": 1.0}):
         res = make_planner("stlcbot", low_level="test-straight", **kw).solve(sc, seed=0, time_limit=10.0)
         assert res.status == Status.SOLVED and _conflict_free(sc, res)
+
+
+# --------------------------------------------------------------------------- every environment
+@pytest.mark.parametrize("env", ["empty", "cross-hall", "forest", "bugtrap"])
+@pytest.mark.parametrize("name", ["stlcbot", "kcbot", "ppcbot"])
+def test_cbot_planners_in_every_environment(env, name):
+    from stlplan.envs import make_env
+
+    sc = make_env(env, 4, seed=1)
+    res = make_planner(name).solve(sc, seed=1, time_limit=30.0)
+    assert res.status == Status.SOLVED, res.message
+    rep = verify(sc, res)
+    assert rep.success, rep.problems
+
+
+@pytest.mark.parametrize("env", ["empty", "cross-hall", "forest", "bugtrap"])
+@pytest.mark.parametrize("name", ["stlrrt", "krrt", "pprrt"])
+def test_rrt_planners_in_every_environment(env, name):
+    from stlplan.envs import make_env
+
+    sc = make_env(env, 2, seed=0)
+    res = make_planner(name).solve(sc, seed=0, time_limit=40.0)
+    assert res.status == Status.SOLVED, res.message
+    rep = verify(sc, res)
+    assert rep.success, rep.problems
