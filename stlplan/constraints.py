@@ -88,17 +88,6 @@ class ConstraintSet:
     def __bool__(self) -> bool:
         return bool(self.items) or bool(self.reach)
 
-    def add(self, c: MovingFootprint) -> "ConstraintSet":
-        return ConstraintSet(self.items + [c], list(self.reach))
-
-    def extend(self, cs) -> "ConstraintSet":
-        return ConstraintSet(self.items + list(cs), list(self.reach))
-
-    @property
-    def last_end(self) -> float:
-        """Latest finite end time of any constraint (inf if one never ends)."""
-        return max((c.t_e for c in self.items), default=0.0)
-
     def clearance(self, P: np.ndarray, t: np.ndarray, shape: str, size: float) -> np.ndarray:
         """Min clearance over all constraints of positions P (N,2) at times t (N,) -> (N,)."""
         P = np.asarray(P, float).reshape(-1, 2)
@@ -126,10 +115,3 @@ class ConstraintSet:
             cl = pair_clearance(P[:, lo:hi], q[None], shape, size, c.shape, c.size) - c.margin
             out[:, lo:hi] = np.minimum(out[:, lo:hi], cl)
         return out
-
-    def first_violation(self, P, t, shape, size) -> int:
-        """Index of the first sample with clearance <= 0, or -1."""
-        c = self.clearance(P, t, shape, size)
-        bad = np.flatnonzero(c <= 0)
-        return int(bad[0]) if len(bad) else -1
-

@@ -133,7 +133,6 @@ class CostToGo:
         G = coo_matrix((ww, (r, c)), shape=(nx * ny + 1, nx * ny + 1)).tocsr()
         dist = dijkstra(G, directed=False, indices=src)[:-1].reshape(nx, ny)
         reach = np.isfinite(dist)
-        self.reachable = reach
         if reach.any():
             far = ~reach
             # nearest reachable cell for every other cell; value = its value + distance to it
@@ -192,15 +191,3 @@ class CostToGo:
         gx = (1 - fv) * (f10 - f00) + fv * (f11 - f01)
         gy = (1 - fu) * (f01 - f00) + fu * (f11 - f10)
         return val, np.arctan2(-gy, -gx)
-
-    def descent_heading(self, P: np.ndarray) -> np.ndarray:
-        """Direction (radians) of steepest descent of the field at points P (..., 2)."""
-        return self.value_and_heading(P)[1]
-
-    def at_start_reachable(self, p) -> bool:
-        if self.euclidean:
-            return True
-        i = int(round((p[0] - self.x0) / self.h))
-        j = int(round((p[1] - self.y0) / self.h))
-        i, j = min(max(i, 0), self.nx - 1), min(max(j, 0), self.ny - 1)
-        return bool(self.reachable[max(0, i - 1):i + 2, max(0, j - 1):j + 2].any())

@@ -228,10 +228,9 @@ class _Tree:
         self.parent = [-1]
         self.seg = [None]  # states from parent (exclusive) to node (inclusive), (ext, 5)
         self.fails = [0]
-        self.theta = [None]
         self.children = [0]
 
-    def add(self, S, k, parent, seg, theta):
+    def add(self, S, k, parent, seg):
         self.children[parent] += 1
         self.children.append(0)
         self.S.append(S)
@@ -239,7 +238,6 @@ class _Tree:
         self.parent.append(parent)
         self.seg.append(seg)
         self.fails.append(0)
-        self.theta.append(theta)
         return len(self.S) - 1
 
     def __len__(self):
@@ -471,7 +469,7 @@ class CBOTPlanner(LowLevelPlanner):
                 if cur < 0:
                     return done(Status.FAILED, "every node of the tree failed")
                 continue
-            new = tree.add(seg[-1].copy(), kc + ext, cur, seg.copy(), None)
+            new = tree.add(seg[-1].copy(), kc + ext, cur, seg.copy())
             stats["expansions"] += 1
             br = goal_reached(new)
             if br is not None:
