@@ -97,14 +97,50 @@ class ConstraintSet:
             out = np.minimum(out, c.clearance(P, t, shape, size))
         return out
 
-    def clearance_grid(self, P: np.ndarray, t: np.ndarray, shape: str, size: float) -> np.ndarray:
+    def _stack(self, dt: float, kmax: int):
+        """Every constraint sampled at the times k * dt, k = 0..kmax, grouped by footprint.
+
+        Returns a list of (shape, size, margins (K,), Q (K, kmax+1, 2), active (K, kmax+1)).
+        Cached: a constraint set is built once per low-level call and queried thousands of times.
+        """
+        cache = self.__dict__.setdefault("_stack_cache", {})
+        hit = cache.get(dt)
+        if hit is not None and hit[0] >= kmax:
+            return hit[1]
+        kmax = max(kmax, int(hit[0] * 2) if hit else kmax)
+        tg = dt * np.arange(kmax + 1)
+        groups: dict = {}
+        for c in self.items:
+            groups.setdefault((c.shape, c.size), []).append(c)
+        out = []
+        for (shp, sz), cs in groups.items():
+            Q = np.stack([c.position(tg) for c in cs])
+            act = np.stack([(tg >= c.t_s - 1e-9) & (tg <= c.t_e + 1e-9) for c in cs])
+            out.append((shp, sz, np.array([c.margin for c in cs])[:, None], Q, act))
+        cache[dt] = (kmax, out)
+        return out
+
+    def clearance_grid(self, P: np.ndarray, t: np.ndarray, shape: str, size: float,
+                       dt: float | None = None) -> np.ndarray:
         """Clearance of a batch of rollouts sharing one time grid.
 
-        P (B, S, 2) positions, t (S,) increasing times -> (B, S); only the
-        active time slice of each constraint is evaluated.
+        P (B, S, 2) positions, t (S,) increasing times -> (B, S). With ``dt``
+        and times on the grid ``k * dt`` (what the planners' rollouts use) all
+        constraints are evaluated in one broadcast over a cached resampling;
+        otherwise constraint by constraint, only on its active time slice.
         """
         P = np.asarray(P, float)
         t = np.asarray(t, float)
+        if dt is not None and self.items and len(t):
+            k = np.rint(t / dt)
+            if np.all(np.abs(k * dt - t) < 1e-7) and k[0] >= 0:
+                k = k.astype(np.intp)
+                out = np.full(P.shape[:2], np.inf)
+                for shp, sz, margin, Q, act in self._stack(dt, int(k[-1])):
+                    cl = pair_clearance(P[:, None], Q[None, :, k], shape, size, shp, sz) - margin[None]
+                    cl = np.where(act[None, :, k], cl, np.inf)
+                    out = np.minimum(out, cl.min(axis=1))
+                return out
         out = np.full(P.shape[:2], np.inf)
         for c in self.items:
             lo = int(np.searchsorted(t, c.t_s - 1e-9))

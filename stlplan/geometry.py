@@ -91,7 +91,8 @@ def pair_clearance(P, Q, shape_i: str, s_i: float, shape_j: str, s_j: float) -> 
     """Clearance between two robots' footprints at positions P, Q (N,2) -> (N,)."""
     D = np.asarray(P, float) - np.asarray(Q, float)
     if shape_i == "box" and shape_j == "box":
-        return np.max(np.abs(D), axis=-1) - s_i - s_j
+        # two-operand maximum: much faster than a reduction over a last axis of length 2
+        return np.maximum(np.abs(D[..., 0]), np.abs(D[..., 1])) - (s_i + s_j)
     if shape_i == "disc" and shape_j == "disc":
         return np.hypot(D[..., 0], D[..., 1]) - s_i - s_j
     s_box, r = (s_i, s_j) if shape_i == "box" else (s_j, s_i)

@@ -183,7 +183,7 @@ class _Problem:
     def con_clear(self, X: np.ndarray, t: np.ndarray) -> np.ndarray | None:
         if not self.cons.items:
             return None
-        return self.cons.clearance_grid(X[..., :2], t, self.robot.shape, self.robot.size)
+        return self.cons.clearance_grid(X[..., :2], t, self.robot.shape, self.robot.size, dt=self.dt)
 
     def con_need(self) -> float:
         # both footprints move between samples: the other robot at most v_max_other * dt;
