@@ -342,10 +342,18 @@ def test_schema_accepts_good_documents(name):
 
 def test_schema_accepts_generated_scenarios():
     from stlplan.envs import ENV_NAMES, make_env
-    from stlplan.importers import load_stgcs
 
     for name in ENV_NAMES:
         assert list(VALIDATOR.iter_errors(json.loads(json.dumps(scenario_to_dict(make_env(name, 3, 0)))))) == []
+
+
+def test_schema_accepts_imported_stgcs_scenarios():
+    from stlplan.importers import load_stgcs, stgcs_data_dir
+
+    try:
+        stgcs_data_dir()
+    except ScenarioError:
+        pytest.skip("ST-GCS anchor data (shared/anchors/stgcs) not found beside this checkout")
     doc = json.loads(json.dumps(scenario_to_dict(load_stgcs("simple2d", 3, 1))))
     assert list(VALIDATOR.iter_errors(doc)) == []
 
