@@ -438,12 +438,21 @@ class _RRTBase(LowLevelPlanner):
             return LowLevelPlan(Status.INVALID_INPUT, message=f"{self.name} plans unicycles; {robot.name} is "
                                 f"{robot.dynamics.model}", stats={"samples": 0, "tree_nodes": 0, "time_s": 0.0})
         pb = _Problem(robot, scenario, constraints or ConstraintSet(), P)
-        lp = self._plan(pb, seed, deadline)
+        why = pb.start_check()
+        S0 = _start_state(robot)
+        br = None if why else pb.goal_brake(S0, pb.k0)
+        if why:
+            lp = LowLevelPlan(Status.FAILED, stats={"samples": 0, "tree_nodes": 1}, message=why)
+        elif br is not None:  # braking from the start already ends in the goal region
+            t, X = pb.finish(S0[None], br)
+            lp = LowLevelPlan(Status.SOLVED, t, X, stats={"samples": 0, "tree_nodes": 1})
+        else:
+            lp = self._plan(pb, S0, seed, deadline)
         lp.stats["time_s"] = time.perf_counter() - t_start
         lp.stats["checks"] = pb.n_checks
         return lp
 
-    def _plan(self, pb: _Problem, seed: int, deadline: Deadline) -> LowLevelPlan:  # pragma: no cover
+    def _plan(self, pb: _Problem, S0: np.ndarray, seed: int, deadline: Deadline) -> LowLevelPlan:  # pragma: no cover
         raise NotImplementedError
 
 
@@ -452,20 +461,12 @@ class _RRTBase(LowLevelPlanner):
 class VectorRRT(_RRTBase):
     """Kinodynamic control-space RRT (one robot, numpy)."""
 
-    def _plan(self, pb: _Problem, seed: int, deadline: Deadline) -> LowLevelPlan:
+    def _plan(self, pb: _Problem, S0: np.ndarray, seed: int, deadline: Deadline) -> LowLevelPlan:
         P: RRTParams = self.params
         rng = np.random.default_rng(seed)
         lim = pb.lim
         K, B, M = P.max_control_steps, P.control_samples, P.batch
         stats = {"samples": 0, "tree_nodes": 1, "iterations": 0}
-        why = pb.start_check()
-        if why:
-            return LowLevelPlan(Status.FAILED, stats=stats, message=why)
-        S0 = _start_state(pb.robot)
-        br = pb.goal_brake(S0, pb.k0)
-        if br is not None:
-            t, X = pb.finish(S0[None], br)
-            return LowLevelPlan(Status.SOLVED, t, X, stats=stats)
         tree = _Tree(S0, pb.k0, pb.dt)
         a_lo = np.array([-lim.a_max, -lim.alpha_max])
         a_hi = -a_lo
@@ -578,7 +579,7 @@ def _ompl_seed(seed: int) -> int:
 class OMPLRRT(_RRTBase):
     """Kinodynamic control-space RRT (one robot, OMPL's ompl.control.RRT)."""
 
-    def _plan(self, pb: _Problem, seed: int, deadline: Deadline) -> LowLevelPlan:
+    def _plan(self, pb: _Problem, S0: np.ndarray, seed: int, deadline: Deadline) -> LowLevelPlan:
         from ompl import base as ob
         from ompl import control as oc
         from ompl import util as ou
@@ -586,14 +587,6 @@ class OMPLRRT(_RRTBase):
         P: RRTParams = self.params
         lim = pb.lim
         stats = {"samples": 0, "tree_nodes": 1, "propagations": 0, "validity_checks": 0}
-        why = pb.start_check()
-        if why:
-            return LowLevelPlan(Status.FAILED, stats=stats, message=why)
-        S0 = _start_state(pb.robot)
-        br = pb.goal_brake(S0, pb.k0)
-        if br is not None:
-            t, X = pb.finish(S0[None], br)
-            return LowLevelPlan(Status.SOLVED, t, X, stats=stats)
 
         old_level = ou.getLogLevel()
         ou.setLogLevel(ou.LOG_NONE)
