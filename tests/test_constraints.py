@@ -35,3 +35,12 @@ def test_off_grid_times_fall_back():
     P = np.zeros((1, 3, 2))
     t = np.array([0.05, 0.55, 1.05])  # not multiples of dt
     assert np.allclose(cs.clearance_grid(P, t, "box", 0.2, dt=0.1), cs.clearance_grid(P, t, "box", 0.2))
+
+
+def test_constraint_as_stl_formula_round_trips():
+    from stlplan.stl import parse
+
+    c = MovingFootprint("b", np.array([0.0, 1.0]), np.zeros((2, 2)), "box", 0.2, 1.5, 4.0, 0.1)
+    f = c.to_stl("a")
+    assert parse(str(f)) == f
+    assert "G[1.5, 4]" in str(f) and "clear(a, b)" in str(f)

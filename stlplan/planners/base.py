@@ -131,7 +131,7 @@ class Planner:
         if res.status == Status.SOLVED:
             finish_result(scenario, res)
         else:
-            res.trajectories = res.trajectories if res.status == Status.SOLVED else []
+            res.trajectories = []  # only a solved result carries trajectories
         return res
 
     def _solve(self, scenario: Scenario, *, seed: int, deadline: Deadline) -> Result:  # pragma: no cover

@@ -280,12 +280,12 @@ class CBOTPlanner(LowLevelPlanner):
                     st.update({"samples": 0, "expansions": 0, "tree_nodes": 0, "warm": "kept"})
                     return LowLevelPlan(Status.SOLVED, warm.t, warm.states, stats=st)
                 lp = self._plan(robot, scenario, cons, seed, deadline.sub(self.params.warm_share * deadline.remaining()),
-                                prefix=warm.states[:kr + 1])
+                                prefix=warm.states[:kr + 1], pb=pb)
                 if lp or deadline.expired():
                     lp.stats["warm"] = f"replanned from t={kr * scenario.dt:.1f} s"
                     return lp
                 back = lp.stats
-                lp = self._plan(robot, scenario, cons, seed + 1, deadline)
+                lp = self._plan(robot, scenario, cons, seed + 1, deadline, pb=pb)
                 for k in ("samples", "expansions", "gp_fits", "failures"):
                     lp.stats[k] = lp.stats.get(k, 0) + back.get(k, 0)
                 lp.stats["warm"] = "fell back to a full plan"
@@ -306,10 +306,10 @@ class CBOTPlanner(LowLevelPlanner):
         back = int(round(self.params.replan_backoff / pb.dt))
         return max(k0, kv - back)
 
-    def _plan(self, robot, scenario, cons, seed, deadline, prefix=None) -> LowLevelPlan:
+    def _plan(self, robot, scenario, cons, seed, deadline, prefix=None, pb=None) -> LowLevelPlan:
         P: CBOTParams = self.params
         rng = np.random.default_rng(seed)
-        pb = _Problem(robot, scenario, cons, P)
+        pb = pb if pb is not None else _Problem(robot, scenario, cons, P)
         dt, ext, look = pb.dt, pb.ext, pb.look
         lim = pb.lim
         horizon_k = int(math.floor(scenario.horizon / dt + 1e-9))
