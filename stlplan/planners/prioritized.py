@@ -229,8 +229,7 @@ class Team:
         ``warm``: its current plan, which the low-level planner may reuse."""
         sc = self.scenario
         cs = ConstraintSet(list(self.spec.avoid[r]) + list(cons), list(self.spec.reach[r]))
-        kw = {"warm": warm} if warm is not None else {}
-        lp = self.low.plan(sc.robots[r], sc, cs, seed=seed, deadline=self.deadline.sub(self.call_time), **kw)
+        lp = self.low.plan(sc.robots[r], sc, cs, seed=seed, deadline=self.deadline.sub(self.call_time), warm=warm)
         st = self.stats
         st["low_level_calls"] += 1
         v = lp.stats.get("samples", 0)
