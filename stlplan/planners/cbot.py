@@ -48,6 +48,7 @@ from ..constraints import ConstraintSet
 from ..costtogo import CostToGo
 from ..dynamics import rollout_commands
 from ..geometry import World
+from ..guide import SpaceTimeLead
 from ..gp import GaussianProcess, best_feasible, constrained_ei, probability_of_feasibility, single_threaded_blas
 from ..result import Status
 from ..scenario import Robot, Scenario, Unicycle
@@ -79,6 +80,11 @@ class CBOTParams:
         every ``hyper_every`` windows, ``hyper_iters`` L-BFGS steps
         warm-started from the previous fit (in between the previous
         hyperparameters are reused).
+    hyper_first : bool
+        Fit the hyperparameters on the first window (then every
+        ``hyper_every``); False starts from ``lengthscale`` / ``noise_var``
+        (close to the median fit, see bench/RESULTS.md) and fits first on
+        window ``hyper_every``.
     shared_kernel : bool
         False (the paper): one GP per model (J and each c_k), each with its
         own hyperparameters. True: the models share one kernel, so one
@@ -112,6 +118,17 @@ class CBOTParams:
         Tree size at which the search gives up (``failed``).
     field_resolution : float or None
         Cell size of the cost-to-go grid (None: automatic).
+    lead : bool
+        Under time-indexed constraints (other robots), track a space-time
+        lead (:mod:`stlplan.guide`): J gets ``lead_weight * ||p - lead(t)||``
+        at the rollout's end, so the tree waits and yields where the lead
+        does instead of finding that out by backtracking. Without
+        constraints, or when no lead exists on the grid, J is unchanged.
+    lead_weight : float
+        Weight of the distance to the lead (> 1: being ahead of it costs more
+        than the progress gained).
+    lead_cell, lead_tau : float
+        Cell size (m) and layer time (s) of the lead's grid.
     """
 
     n_samples: int = 10
@@ -122,6 +139,7 @@ class CBOTParams:
     lengthscale: float = 0.6
     noise_var: float = 1e-4
     hyper_every: int = 10
+    hyper_first: bool = True
     hyper_iters: int = 3
     shared_kernel: bool = False
     explore_prob: float = 0.05
@@ -135,6 +153,10 @@ class CBOTParams:
     warm_share: float = 0.5
     max_nodes: int = 20000
     field_resolution: float | None = None
+    lead: bool = True
+    lead_weight: float = 2.0
+    lead_cell: float = 0.2
+    lead_tau: float = 0.25
 
 
 @functools.lru_cache(maxsize=256)
@@ -171,6 +193,7 @@ class _Problem:
         self.field = CostToGo.for_robot(scenario, robot, margin=P.margin, resolution=P.field_resolution)
         self.half = np.array([self.lim.a_max, self.lim.alpha_max]) * self.ext * self.dt * P.window_scale
         self.cap = 5.0  # clearances above this are all "far": the GPs see them clipped
+        self.lead = None  # a SpaceTimeLead while a tree is grown under constraints
 
     # ---------------------------------------------------------------- evaluation
     def static_clear(self, X: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -339,6 +362,12 @@ class CBOTPlanner(LowLevelPlanner):
         else:
             tree = _Tree(prefix[-1].copy(), len(prefix) - 1)
         kroot = len(prefix) - 1
+        pb.lead = None
+        if P.lead and cons.items:
+            pb.lead = SpaceTimeLead.build(scenario, robot, cons, tree.S[0][:2], dt * tree.k[0], field=pb.field,
+                                          need=pb.con_need(), v_max=lim.v_max, margin=P.margin, h=P.lead_cell,
+                                          tau=P.lead_tau)
+            stats["lead_arrival"] = pb.lead.arrival if pb.lead is not None else None
 
         Ubase = _unit_points(P.n_samples, seed)
         Ucand = _unit_points(P.n_candidates, seed + 1)
@@ -410,7 +439,7 @@ class CBOTPlanner(LowLevelPlanner):
             Y = np.column_stack([J, C])
             # hyperparameters: a few warm-started L-BFGS steps on the marginal likelihood on the first
             # window and every hyper_every windows after it
-            opt = "lbfgs" if (P.hyper_every > 0 and it % P.hyper_every == 1) else None
+            opt = "lbfgs" if (P.hyper_every > 0 and it % P.hyper_every == (1 if P.hyper_first else 0)) else None
             cmd_all = np.vstack([cmd, window(Ucand)])
             Zall = 2.0 * (cmd_all - lo) / span - 1.0
             if P.shared_kernel:
@@ -491,6 +520,9 @@ class CBOTPlanner(LowLevelPlanner):
         L = np.sum(np.hypot(dxy[..., 0], dxy[..., 1]), axis=1) + end[:, 3] ** 2 / (2.0 * pb.lim.a_max)
         J = (D + P.length_weight * L + P.heading_weight * mis * np.minimum(D / 0.5, 1.0)
              + P.smooth_weight * np.sum(Z * Z, axis=1))
+        if pb.lead is not None:
+            g = pb.lead.at(tk[-1])
+            J = J + P.lead_weight * np.hypot(end[:, 0] - g[0], end[:, 1] - g[1])
         cs = np.min(pb.static_clear(X[:, 1:], tk[1:]), axis=1)
         C = [pb.obs_need - cs]
         cc = pb.con_clear(X[:, 1:], tk[1:])

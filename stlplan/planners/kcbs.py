@@ -172,6 +172,18 @@ class KCBSParams:
     warm_replan : bool
         Replans start from the robot's current plan (the low level keeps its
         part before the new constraint when it can; see ``CBOTPlanner.plan``).
+    avoid : str
+        Conflict avoidance (the soft tie-breaking of ICBS/ECBS's conflict
+        avoidance table, for a sampling-based low level): ``"all"`` plans the
+        root's robots in priority order, each first trying to avoid the ones
+        planned before it, and every replan first tries to avoid every other
+        robot's current plan; when that attempt fails within ``avoid_time``
+        the robot is planned under its branch constraints only. The extra
+        constraints are never part of a node (K-CBS's constraint tree is
+        unchanged; only which of the valid plans the low level returns).
+        ``"root"``: only at the root; ``"none"``: plain K-CBS.
+    avoid_time : float
+        Seconds of one avoiding attempt.
     """
 
     low_level: str = "cbot"
@@ -194,8 +206,12 @@ class KCBSParams:
     order_window: float = 1.0
     merge_on_deadlock: bool = True
     yield_span: float | None = None
+    avoid: str = "none"
+    avoid_time: float = 1.0
 
     def __post_init__(self):
+        if self.avoid not in ("all", "root", "none"):
+            raise ValueError(f"avoid must be 'all', 'root' or 'none', got {self.avoid!r}")
         if not self.focal_weight >= 1.0:
             raise ValueError(f"focal_weight must be >= 1, got {self.focal_weight!r}")
         if self.detection not in ("stl", "intersect"):
@@ -341,6 +357,13 @@ class _Search:
         if len(members) == 1:
             r = members[0]
             warm = current[r] if (current is not None and P.warm_replan) else None
+            if P.avoid == "all" and current is not None:
+                sc = self.team.scenario
+                soft = [trajectory_constraint(sc, q, current[q]) for q in range(len(current)) if q != r]
+                lp = self.team.plan(r, tuple(cons[r]) + tuple(soft), seed, warm=warm, call_time=P.avoid_time,
+                                    soft=True)
+                if lp:
+                    return {r: lp}
             lp = self.team.plan(r, cons[r], seed, warm=warm)
             return {r: lp} if lp else None
         return plan_group(self.team, members, cons, seed=seed, orders=P.group_orders, start_guard=P.start_guard,
@@ -369,14 +392,23 @@ class _Search:
         deadline = team.deadline
         tree_deadline = deadline.sub(P.tree_time) if P.tree_time else deadline
         pad = P.pad_steps * sc.dt
-        plans = []
-        for r in range(N):
-            lp = team.plan(r, (), derive_seed(seed, restart, 0, r))
+        plans = [None] * N
+        order = priority_order(sc, quick=True) if P.avoid != "none" else range(N)
+        done = []
+        for r in order:
+            s_r = derive_seed(seed, restart, 0, r)
+            lp = None
+            if P.avoid != "none" and done:
+                soft = [trajectory_constraint(sc, q, plans[q]) for q in done]
+                lp = team.plan(r, soft, s_r, call_time=P.avoid_time, soft=True)
+            if not lp:
+                lp = team.plan(r, (), s_r)
             if not lp:
                 if deadline.expired():
                     return Status.TIMEOUT, "root"
                 return Status.FAILED, f"root: {sc.robots[r].name} could not be planned ({lp.message or lp.status})"
-            plans.append(lp)
+            plans[r] = lp
+            done.append(r)
         root = _Node(plans, [() for _ in range(N)], [frozenset([r]) for r in range(N)], {}, [])
         root = self._finish_node(root, None, ())
         open_: list = [(root.key(), root)]

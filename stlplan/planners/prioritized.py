@@ -223,15 +223,20 @@ class Team:
         self.spec = spec_constraints(scenario)
         self.stats = {"low_level_calls": 0, "low_level_failures": 0, "samples": 0, "expansions": 0}
 
-    def plan(self, r: int, cons, seed: int, warm: LowLevelPlan | None = None) -> LowLevelPlan:
+    def plan(self, r: int, cons, seed: int, warm: LowLevelPlan | None = None,
+             call_time: float | None = None, soft: bool = False) -> LowLevelPlan:
         """Plan robot ``r`` under ``cons`` (MovingFootprints) plus its spec constraints.
 
-        ``warm``: its current plan, which the low-level planner may reuse."""
+        ``warm``: its current plan, which the low-level planner may reuse;
+        ``call_time``: seconds for this call (default: the team's); ``soft``:
+        an attempt with extra avoidance constraints that may fail (counted as
+        ``soft_calls`` / ``soft_failures``, not as low-level failures)."""
         sc = self.scenario
         cs = ConstraintSet(list(self.spec.avoid[r]) + list(cons), list(self.spec.reach[r]))
-        lp = self.low.plan(sc.robots[r], sc, cs, seed=seed, deadline=self.deadline.sub(self.call_time), warm=warm)
+        budget = self.call_time if call_time is None else min(call_time, self.call_time)
+        lp = self.low.plan(sc.robots[r], sc, cs, seed=seed, deadline=self.deadline.sub(budget), warm=warm)
         st = self.stats
-        st["low_level_calls"] += 1
+        st["soft_calls" if soft else "low_level_calls"] = st.get("soft_calls" if soft else "low_level_calls", 0) + 1
         v = lp.stats.get("samples", 0)
         st["samples"] += v if isinstance(v, (int, float)) else 0
         # tree growth: 'expansions' where the planner counts them, else the nodes it added
@@ -240,7 +245,8 @@ class Team:
         if lp and self.spec.reach[r] and not reach_ok(lp, self.spec.reach[r]):
             lp = LowLevelPlan(Status.FAILED, stats=lp.stats, message="plan misses a reach-by deadline of the spec")
         if not lp:
-            st["low_level_failures"] += 1
+            key = "soft_failures" if soft else "low_level_failures"
+            st[key] = st.get(key, 0) + 1
         return lp
 
     def result(self, name: str, plans, status=Status.SOLVED, message: str = "", stats: dict | None = None) -> Result:

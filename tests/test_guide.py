@@ -1,0 +1,89 @@
+"""Space-time leads: park time, avoidance at the layer instants, waiting, and cBOT tracking one."""
+
+import math
+
+import numpy as np
+import pytest
+
+from stlplan.constraints import ConstraintSet, MovingFootprint
+from stlplan.costtogo import CostToGo
+from stlplan.guide import SpaceTimeLead, park_time
+from stlplan.planners import make_planner
+from stlplan.result import Status
+from stlplan.scenario import scenario_from_dict
+
+
+def _scenario(**kw):
+    doc = {"format": "stlplan.scenario/1", "name": "t", "bounds": [0, 0, 10, 10],
+           "robots": [{"name": "a", "start": [1, 5, 0], "goal": [9, 5], "size": 0.2}],
+           "horizon": 60, "goal_radius": 0.3, "epsilon": 0.05}
+    doc.update(kw)
+    return scenario_from_dict(doc)
+
+
+def _lead(sc, cons, need=0.1, **kw):
+    r = sc.robots[0]
+    return SpaceTimeLead.build(sc, r, cons, r.start_xy, 0.0, field=CostToGo.for_robot(sc, r), need=need,
+                               v_max=r.dynamics.v_max, **kw)
+
+
+def _crosser():
+    # another robot crossing the straight line start -> goal at x = 5 going north, 3 s to 7 s
+    t = np.arange(0.0, 10.01, 0.1)
+    y = np.clip(1.0 + (t - 3.0) * 2.0, 1.0, 9.0)
+    return MovingFootprint("b", t, np.column_stack([np.full_like(t, 5.0), y]), "box", 0.2, 0.0, math.inf, 0.1)
+
+
+def test_park_time():
+    cons = ConstraintSet([_crosser()])
+    # the crosser passes (5, 5) near t = 5 s and parks at (5, 9): (5, 5) is free for good after it passed
+    tp = park_time(cons, np.array([5.0, 5.0]), "box", 0.2, 0.1, 0.05)
+    assert 5.0 < tp < 6.0
+    assert park_time(cons, np.array([5.0, 9.0]), "box", 0.2, 0.1, 0.05) == math.inf  # it parks there
+    assert park_time(cons, np.array([1.0, 1.0]) + [0, 8], "box", 0.2, 0.1, 0.05, t0=2.0) == 2.0
+    assert park_time(ConstraintSet(), np.zeros(2), "box", 0.2, 0.1, 0.05, t0=3.0) == 3.0
+
+
+def test_lead_avoids_the_crosser_at_layer_instants():
+    sc = _scenario()
+    c = _crosser()
+    lead = _lead(sc, ConstraintSet([c]))
+    assert lead is not None
+    assert np.allclose(lead.xy[0], [1, 5]) and np.allclose(lead.xy[-1], [9, 5])
+    step = np.max(np.abs(np.diff(lead.xy[1:-1], axis=0)))
+    assert step <= 0.2 + 1e-9  # at most one cell per layer
+    q = c.position(lead.t)
+    gap = np.max(np.abs(lead.xy - q), axis=1) - 0.4 - c.margin
+    assert gap[1:-1].min() > 0.1  # clear of the crosser wherever it is at each layer
+
+
+def test_lead_waits_for_a_goal_that_frees_late():
+    sc = _scenario()
+    # a robot sits on the goal until t = 20 s, then leaves north
+    t = np.array([0.0, 20.0, 24.0])
+    xy = np.array([[9.0, 5.0], [9.0, 5.0], [9.0, 9.0]])
+    cons = ConstraintSet([MovingFootprint("b", t, xy, "box", 0.2, 0.0, math.inf, 0.1)])
+    lead = _lead(sc, cons)
+    assert lead is not None and lead.arrival >= 20.0
+    free = _lead(sc, ConstraintSet())
+    assert free is not None and free.arrival < 12.0  # 8 m at one cell (0.2 m) per 0.25 s
+
+
+def test_no_lead_when_the_goal_is_taken_for_good():
+    sc = _scenario()
+    cons = ConstraintSet([MovingFootprint("b", np.zeros(1), np.array([[9.0, 5.0]]), "box", 0.2, 0.0, math.inf)])
+    assert _lead(sc, cons) is None
+
+
+@pytest.mark.parametrize("lead", [True, False])
+def test_cbot_with_and_without_lead_meets_the_constraint(lead):
+    sc = _scenario()
+    c = _crosser()
+    cons = ConstraintSet([c])
+    lp = make_planner("cbot", lead=lead).plan(sc.robots[0], sc, cons, seed=0, deadline=20.0)
+    assert lp.status == Status.SOLVED
+    assert ("lead_arrival" in lp.stats) == lead
+    f = np.linspace(0, 1, 6)
+    P = (lp.xy[:-1, None] * (1 - f[None, :, None]) + lp.xy[1:, None] * f[None, :, None]).reshape(-1, 2)
+    tt = (lp.t[:-1, None] * (1 - f[None]) + lp.t[1:, None] * f[None]).reshape(-1)
+    assert cons.clearance(P, tt, "box", 0.2).min() > 0
