@@ -87,3 +87,19 @@ def test_cbot_with_and_without_lead_meets_the_constraint(lead):
     P = (lp.xy[:-1, None] * (1 - f[None, :, None]) + lp.xy[1:, None] * f[None, :, None]).reshape(-1, 2)
     tt = (lp.t[:-1, None] * (1 - f[None]) + lp.t[1:, None] * f[None]).reshape(-1)
     assert cons.clearance(P, tt, "box", 0.2).min() > 0
+
+
+def test_lead_holds_at_the_start_unless_the_start_is_taken():
+    sc = _scenario()
+    lead = _lead(sc, ConstraintSet([_crosser()]), hold=2.0)
+    assert lead is not None
+    held = lead.at(np.arange(0.0, 2.0, 0.25))
+    assert np.max(np.abs(held - [1.0, 5.0])) <= 0.1 + 1e-9  # waits 2 s in the start's cell
+    # a robot drives over the start at t = 4 s: holding 5 s is impossible, the lead leaves in time
+    t = np.array([0.0, 4.0, 8.0])
+    xy = np.array([[1.0, 9.0], [1.0, 5.0], [1.0, 1.0]])
+    cons = ConstraintSet([MovingFootprint("b", t, xy, "box", 0.2, 0.0, math.inf, 0.1)])
+    lead = _lead(sc, cons, hold=5.0)
+    assert lead is not None
+    q = cons.items[0].position(lead.t)
+    assert np.min(np.max(np.abs(lead.xy - q), axis=1)) > 0.5

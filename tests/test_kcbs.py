@@ -238,11 +238,13 @@ def test_pp_with_the_double_waits_for_higher_priority():
 
 
 def test_parameters_are_checked_and_policies_run():
-    for bad in ({"detection": "nope"}, {"focal_weight": 0.5}, {"conflict_order": "x"}, {"restart_on": "x"}):
+    for bad in ({"detection": "nope"}, {"focal_weight": 0.5}, {"conflict_order": "x"}, {"restart_on": "x"},
+                {"avoid": "x"}):
         with pytest.raises(ValueError):
             make_planner("stlcbot", **bad)
     sc = _cross()
-    for kw in ({"conflict_order": "earliest"}, {"restart_on": "failure"}, {"focal_weight": 1.0}):
+    for kw in ({"conflict_order": "earliest"}, {"restart_on": "failure"}, {"focal_weight": 1.0},
+               {"lazy_children": False}, {"avoid": "root"}, {"avoid": "all"}, {"avoid": "conflicts"}):
         res = make_planner("stlcbot", low_level="test-straight", **kw).solve(sc, seed=0, time_limit=10.0)
         assert res.status == Status.SOLVED and _conflict_free(sc, res)
 
@@ -270,3 +272,17 @@ def test_rrt_planners_in_every_environment(env, name):
     assert res.status == Status.SOLVED, res.message
     rep = verify(sc, res)
     assert rep.success, rep.problems
+
+
+@pytest.mark.parametrize("kw", [{"lazy_children": True}, {"lazy_children": False}, {"avoid": "all"}])
+def test_search_variants_solve_a_crowded_hall(kw):
+    from stlplan.envs import make_env
+
+    sc = make_env("cross-hall", 8, seed=3)
+    res = make_planner("stlcbot", **kw).solve(sc, seed=3, time_limit=40.0)
+    assert res.status == Status.SOLVED, res.message
+    assert verify(sc, res).success
+    if not kw.get("lazy_children", True):
+        assert res.stats["deferred"] == 0
+    if kw.get("avoid") == "all":
+        assert res.stats["soft_calls"] > 0

@@ -129,6 +129,19 @@ class CBOTParams:
         than the progress gained).
     lead_cell, lead_tau : float
         Cell size (m) and layer time (s) of the lead's grid.
+    lead_hold : float
+        Scale of the time the lead waits at the start for a robot at rest
+        (its turn to the field's descent at ``omega_max`` plus half the time
+        to reach ``v_max``); 0: the lead leaves at once.
+    lead_after : int
+        The lead is built (from the root) once the tree has failed this many
+        extensions: easy queries never pay for it.
+    lead_lag, lead_rebuilds : float, int
+        The search continues from a node more than ``lead_lag`` metres from
+        its subtree's lead (at the node's time): a new lead is built from
+        that node for its subtree, at most ``lead_rebuilds`` leads per plan
+        (the first lead assumes a pace the robot may not keep; a lead from
+        where the robot really is has the right timing).
     """
 
     n_samples: int = 10
@@ -157,6 +170,10 @@ class CBOTParams:
     lead_weight: float = 2.0
     lead_cell: float = 0.2
     lead_tau: float = 0.25
+    lead_hold: float = 1.0
+    lead_after: int = 0
+    lead_lag: float = 1.0
+    lead_rebuilds: int = 30
 
 
 @functools.lru_cache(maxsize=256)
@@ -363,11 +380,33 @@ class CBOTPlanner(LowLevelPlanner):
             tree = _Tree(prefix[-1].copy(), len(prefix) - 1)
         kroot = len(prefix) - 1
         pb.lead = None
-        if P.lead and cons.items:
-            pb.lead = SpaceTimeLead.build(scenario, robot, cons, tree.S[0][:2], dt * tree.k[0], field=pb.field,
-                                          need=pb.con_need(), v_max=lim.v_max, margin=P.margin, h=P.lead_cell,
-                                          tau=P.lead_tau)
-            stats["lead_arrival"] = pb.lead.arrival if pb.lead is not None else None
+        leads = {}  # node -> the lead its subtree tracks (children inherit their parent's)
+        use_lead = P.lead and bool(cons.items)
+
+        def lead_from(i: int):
+            """A lead from node i (its position, time and, at rest, its turn)."""
+            S = tree.S[i]
+            _, desc = pb.field.value_and_heading(S[None, :2])
+            turn = abs(math.remainder(float(desc[0]) - S[2], 2.0 * math.pi))
+            # a robot at rest turns on the spot first, then speeds up (half the time to v_max is lost)
+            hold = (turn / lim.omega_max + 0.5 * lim.v_max / lim.a_max) if S[3] < 0.05 else 0.0
+            stats["leads"] = stats.get("leads", 0) + 1
+            return SpaceTimeLead.build(scenario, robot, cons, S[:2], dt * tree.k[i], field=pb.field,
+                                       need=pb.con_need(), v_max=lim.v_max, margin=P.margin, h=P.lead_cell,
+                                       tau=P.lead_tau, hold=hold * P.lead_hold)
+
+        def lead_of(i: int):
+            """The lead node i tracks: its subtree's, or a new one from i when i lags behind it."""
+            j = i
+            while j not in leads:
+                j = tree.parent[j]
+            L = leads[j]
+            if (L is not None and j != i and stats.get("leads", 0) < P.lead_rebuilds
+                    and np.hypot(*(tree.S[i][:2] - L.at(dt * tree.k[i]))) > P.lead_lag):
+                L = leads[i] = lead_from(i)
+            return L
+
+        lead_on = False  # the lead is built once the tree has failed lead_after extensions
 
         Ubase = _unit_points(P.n_samples, seed)
         Ucand = _unit_points(P.n_candidates, seed + 1)
@@ -410,6 +449,12 @@ class CBOTPlanner(LowLevelPlanner):
             it += 1
             S = tree.S[cur]
             kc = tree.k[cur]
+            if use_lead and not lead_on and stats["failures"] >= P.lead_after:
+                lead_on = True
+                leads[0] = lead_from(0)
+                stats["lead_arrival"] = leads[0].arrival if leads[0] is not None else None
+            if lead_on:
+                pb.lead = lead_of(cur)
             if kc + ext > horizon_k:
                 tree.fails[cur] = P.max_fails
                 cur = self._random_parent(tree, rng, horizon_k - ext, P.max_fails)

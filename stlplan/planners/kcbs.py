@@ -184,6 +184,13 @@ class KCBSParams:
         ``"root"``: only at the root; ``"none"``: plain K-CBS.
     avoid_time : float
         Seconds of one avoiding attempt.
+    lazy_children : bool
+        Plan a conflict's second child only when needed: when the first
+        child has fewer conflicts than its parent, the second goes into the
+        open list unplanned (with the parent's cost and conflicts, so it is
+        popped only when it would have been expanded) and is planned then.
+        Every child is still reachable; about half the low-level calls of a
+        deep, narrow search are saved.
     """
 
     low_level: str = "cbot"
@@ -208,10 +215,11 @@ class KCBSParams:
     yield_span: float | None = None
     avoid: str = "none"
     avoid_time: float = 1.0
+    lazy_children: bool = True
 
     def __post_init__(self):
-        if self.avoid not in ("all", "root", "none"):
-            raise ValueError(f"avoid must be 'all', 'root' or 'none', got {self.avoid!r}")
+        if self.avoid not in ("all", "conflicts", "root", "none"):
+            raise ValueError(f"avoid must be 'all', 'conflicts', 'root' or 'none', got {self.avoid!r}")
         if not self.focal_weight >= 1.0:
             raise ValueError(f"focal_weight must be >= 1, got {self.focal_weight!r}")
         if self.detection not in ("stl", "intersect"):
@@ -236,6 +244,25 @@ class _Node:
     length: float = 0.0
     id: int = 0
     depth: int = 0
+
+    def key(self):
+        return (self.cost, self.length, self.id)
+
+
+@dataclass
+class _Pending:
+    """A child not planned yet (``lazy_children``): robot ``a`` of ``parent`` to avoid ``b`` over ``c``."""
+
+    parent: _Node
+    c: Conflict
+    a: int
+    b: int
+    count: int
+    conflicts: list  # the parent's (what the focal search compares)
+    cost: float
+    length: float
+    id: int
+    depth: int
 
     def key(self):
         return (self.cost, self.length, self.id)
@@ -317,7 +344,7 @@ class _Search:
     def __init__(self, P: KCBSParams, team: Team):
         self.P, self.team = P, team
         self.stats = {"ct_nodes": 0, "ct_expansions": 0, "conflicts": 0, "merges": 0, "merge_failures": 0,
-                      "restarts": 0, "detect_s": 0.0}
+                      "restarts": 0, "deferred": 0, "deferred_planned": 0, "detect_s": 0.0}
         self.ids = itertools.count()
         order = P.conflict_order or ("robustness-window" if P.detection == "stl" else "earliest")
         self.order = {"robustness": "stl", "robustness-window": "stl-window", "earliest": "intersect"}[order]
@@ -346,7 +373,7 @@ class _Search:
         self.stats["ct_nodes"] += 1
         return node
 
-    def _replan(self, members, cons, seed: int, current=None):
+    def _replan(self, members, cons, seed: int, current=None, conflicts=None):
         """Plans of ``members`` under ``cons``: one robot alone, or a meta-robot.
 
         ``current``: the node's plans; a single robot's replan is warm-started
@@ -357,9 +384,13 @@ class _Search:
         if len(members) == 1:
             r = members[0]
             warm = current[r] if (current is not None and P.warm_replan) else None
-            if P.avoid == "all" and current is not None:
+            if P.avoid in ("all", "conflicts") and current is not None:
                 sc = self.team.scenario
-                soft = [trajectory_constraint(sc, q, current[q]) for q in range(len(current)) if q != r]
+                if P.avoid == "all":
+                    others = [q for q in range(len(current)) if q != r]
+                else:
+                    others = sorted({c.j if c.i == r else c.i for c in (conflicts or ()) if r in (c.i, c.j)})
+                soft = [trajectory_constraint(sc, q, current[q]) for q in others]
                 lp = self.team.plan(r, tuple(cons[r]) + tuple(soft), seed, warm=warm, call_time=P.avoid_time,
                                     soft=True)
                 if lp:
@@ -393,12 +424,13 @@ class _Search:
         tree_deadline = deadline.sub(P.tree_time) if P.tree_time else deadline
         pad = P.pad_steps * sc.dt
         plans = [None] * N
-        order = priority_order(sc, quick=True) if P.avoid != "none" else range(N)
+        soft_root = P.avoid in ("root", "all")
+        order = priority_order(sc, quick=True) if soft_root else range(N)
         done = []
         for r in order:
             s_r = derive_seed(seed, restart, 0, r)
             lp = None
-            if P.avoid != "none" and done:
+            if soft_root and done:
                 soft = [trajectory_constraint(sc, q, plans[q]) for q in done]
                 lp = team.plan(r, soft, s_r, call_time=P.avoid_time, soft=True)
             if not lp:
@@ -421,6 +453,16 @@ class _Search:
             if tree_deadline.expired():
                 return Status.FAILED, f"tree time {P.tree_time} s reached"
             node = self._pop(open_)
+            if isinstance(node, _Pending):
+                # a deferred second child: plan it now and put it in the open list
+                pn = node
+                child = self._child(pn.parent, pn.c, pn.a, pn.b, pn.count,
+                                    derive_seed(seed, restart, pn.parent.id, pn.a), pad)
+                self.stats["deferred_planned"] += 1
+                if child is not None:
+                    heapq.heappush(open_, (child.key(), child))
+                    generated += 1
+                continue
             self.stats["ct_expansions"] += 1
             c = select_conflict(node.conflicts, self.order, P.order_window)
             if c is None:
@@ -438,28 +480,27 @@ class _Search:
                     return Status.FAILED, "meta-robot could not be planned"
                 continue
             made = 0
-            for a, b in ((c.i, c.j), (c.j, c.i)):
+            sides = ((c.i, c.j), (c.j, c.i))
+            for k, (a, b) in enumerate(sides):
                 if deadline.expired():
                     return Status.TIMEOUT, "search"
-                con = conflict_constraint(sc, c, b, node.plans[b], pad, P.yield_span)
-                cons = list(node.cons)
-                cons[a] = node.cons[a] + (con,)
-                members = node.group[a]
-                new = self._replan(members, cons, derive_seed(seed, restart, node.id, a), node.plans)
-                if new is None:
+                child = self._child(node, c, a, b, count, derive_seed(seed, restart, node.id, a), pad)
+                if child is None:
                     if P.restart_on == "failure" and not deadline.expired():
                         return Status.FAILED, f"replan of {sc.robots[a].name} failed"
                     continue
-                plans = list(node.plans)
-                for q, lp in new.items():
-                    plans[q] = lp
-                counts = dict(node.counts)
-                counts[pair] = count
-                child = _Node(plans, cons, list(node.group), counts, [], depth=node.depth + 1)
-                child = self._finish_node(child, node, set(members))
                 heapq.heappush(open_, (child.key(), child))
                 generated += 1
                 made += 1
+                if k == 0 and P.lazy_children and len(child.conflicts) <= len(node.conflicts):
+                    # the first child already removed conflicts: the second waits in the open list
+                    # (with the parent's cost and conflicts) and is planned only if it is popped
+                    a2, b2 = sides[1]
+                    pend = _Pending(node, c, a2, b2, count, node.conflicts, node.cost, node.length,
+                                    next(self.ids), node.depth)
+                    heapq.heappush(open_, (pend.key(), pend))
+                    self.stats["deferred"] += 1
+                    break
             if made == 0 and gi != gj and P.merge_on_deadlock:
                 # neither robot can be replanned around the other: plan the pair jointly
                 child = self._merge(node, gi | gj, derive_seed(seed, restart, node.id, 0xD1))
@@ -467,6 +508,24 @@ class _Search:
                     heapq.heappush(open_, (child.key(), child))
                     generated += 1
         return Status.FAILED, "open list empty"
+
+    def _child(self, node: _Node, c: Conflict, a: int, b: int, count: int, seed: int, pad: float):
+        """The child of ``node`` in which robot ``a`` (its meta-robot) avoids ``b`` over conflict ``c``."""
+        P, sc = self.P, self.team.scenario
+        con = conflict_constraint(sc, c, b, node.plans[b], pad, P.yield_span)
+        cons = list(node.cons)
+        cons[a] = node.cons[a] + (con,)
+        members = node.group[a]
+        new = self._replan(members, cons, seed, node.plans, node.conflicts)
+        if new is None:
+            return None
+        plans = list(node.plans)
+        for q, lp in new.items():
+            plans[q] = lp
+        counts = dict(node.counts)
+        counts[(c.i, c.j)] = count
+        child = _Node(plans, cons, list(node.group), counts, [], depth=node.depth + 1)
+        return self._finish_node(child, node, set(members))
 
     def _pop(self, open_: list) -> _Node:
         w = self.P.focal_weight
