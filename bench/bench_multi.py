@@ -116,6 +116,8 @@ def summarize(recs):
     """(env, planner, n) -> success rate, median runtime, median path length and ratio to the lower bound."""
     cells = {}
     for r in recs:
+        if r.get("status") == "not_run":
+            continue
         cells.setdefault((r["env"], r["planner"], r["n"]), []).append(r)
     out = {}
     for k, rs in cells.items():
@@ -183,6 +185,9 @@ def main(argv=None):
     ap.add_argument("--sizes", default=",".join(map(str, SIZES)))
     ap.add_argument("--seeds", default="0-9")
     ap.add_argument("--time-limit", type=float, default=60.0)
+    ap.add_argument("--stop-after-failing", action="store_true",
+                    help="per environment and planner, skip the larger team sizes once every seed of a size failed "
+                         "(recorded as not_run)")
     ap.add_argument("--out", default="bench/out/multi.jsonl",
                     help="records file; --table/--plot accept several, comma-separated")
     ap.add_argument("--table", action="store_true", help="print the table of the records in --out and exit")
@@ -197,19 +202,33 @@ def main(argv=None):
         return
     os.makedirs(os.path.dirname(a.out) or ".", exist_ok=True)
     _warm_up()
-    done = {(r["env"], r["n"], r["seed"], r["planner"]) for r in load(a.out)}
+    old = load(a.out)
+    done = {(r["env"], r["n"], r["seed"], r["planner"]) for r in old}
+    failed_all = {}  # (env, planner) -> the smallest size at which every seed failed
     for env in a.envs.split(","):
         for n in _parse_range(a.sizes):
             for seed in _parse_range(a.seeds):
                 for pl in a.planners.split(","):
                     if (env, n, seed, pl) in done:
                         continue
-                    rec = run_guarded(env, n, seed, pl, a.time_limit)
+                    if a.stop_after_failing and (env, pl) in failed_all:
+                        rec = {"env": env, "n": n, "seed": seed, "planner": pl, "status": "not_run",
+                               "verified": False, "runtime_s": None,
+                               "message": f"not run: every seed failed at {failed_all[(env, pl)]} robots"}
+                    else:
+                        rec = run_guarded(env, n, seed, pl, a.time_limit)
                     with open(a.out, "a") as f:
                         f.write(json.dumps(rec) + "\n")
+                    old.append(rec)
                     print(f"{env:10s} n={n:3d} seed={seed} {pl:8s} {rec['status']:8s} "
                           f"verified={rec['verified']} t={rec.get('runtime_s') or float('nan'):.2f}s", file=sys.stderr,
                           flush=True)
+            if a.stop_after_failing:
+                for pl in a.planners.split(","):
+                    rs = [r for r in old if r["env"] == env and r["n"] == n and r["planner"] == pl
+                          and r["status"] != "not_run"]
+                    if rs and not any(r["verified"] for r in rs) and (env, pl) not in failed_all:
+                        failed_all[(env, pl)] = n
 
 
 if __name__ == "__main__":
