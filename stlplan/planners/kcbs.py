@@ -68,13 +68,32 @@ Restarts
     failed replan); at most ``max_restarts`` times, then ``failed``. The
     time limit ends everything with ``timeout``.
 
-:func:`plan_group` is *prioritized coupled planning*, not a composite-state
-search: the group's robots are planned in turn, each against those planned
-before it as moving obstacles (and under its branch constraints), trying
-``group_orders`` orders (longest lower bound first, its reverse, then random
-orders); the first order whose plans are conflict-free among the members
-wins. It is incomplete (some coupled problems need a joint search), which
-the restarts partly make up for.
+:func:`plan_group` plans a meta-robot. Over cBOT and with at most
+``joint_max`` (4) members it is a composite-state search
+(:func:`stlplan.planners.cbot_group.plan_joint`: cBOT over the members'
+joint state and product window, with the clearance between members as a
+third constraint model). Over another low level, or when the joint search
+fails within the low-level budget, it is *prioritized coupled planning*:
+the group's robots are planned in turn, each against those planned before
+it as moving obstacles (and under its branch constraints), trying
+``group_orders`` orders (longest lower bound first, its reverse, then
+random orders); the first order whose plans are conflict-free among the
+members wins. That fallback is incomplete, which the restarts partly make
+up for.
+
+Lazy children (``lazy_children``)
+    When a conflict's first child already has no more conflicts than its
+    parent, the second child is put into the open list unplanned (with the
+    parent's cost and conflicts) and planned only if it is popped. On
+    cross-hall and bugtrap teams of 20-50 robots (bench/RESULTS.md) this cut
+    the runtime in 6 of 7 cases, and solved one that timed out without it.
+Conflict avoidance (``avoid``, off by default)
+    The soft tie-breaking of a conflict avoidance table: the root's robots
+    (``"root"``) or also every replan (``"all"``, ``"conflicts"``: only the
+    robots it conflicts with) first try to avoid the other robots' current
+    plans within ``avoid_time``; the extra constraints never enter a node.
+    Measured: fewer constraint-tree nodes but 3-5 % longer paths and no
+    faster (cross-hall 30: 9.6 s root, 14-26 s all/conflicts, 18 s off).
 
 Result stats: ``ct_nodes`` (nodes generated), ``ct_expansions`` (nodes
 expanded), ``conflicts`` (conflicts resolved by splitting or merging),
@@ -99,7 +118,10 @@ from ..conflicts import Conflict, common_grid, detect_conflicts, select_conflict
 from ..result import Result, Status
 from ..scenario import Scenario
 from .base import Deadline, LowLevelPlan, Planner, make_planner, register
-from .prioritized import Team, derive_seed, plan_in_order, priority_order, trajectory_constraint
+from ..constraints import ConstraintSet
+from .cbot import CBOTPlanner
+from .cbot_group import plan_joint
+from .prioritized import Team, derive_seed, plan_in_order, priority_order, reach_ok, trajectory_constraint
 
 __all__ = ["KCBSParams", "KCBSPlanner", "plan_group", "conflict_constraint", "STLcBOT", "KcBOT", "STLRRT", "KRRT"]
 
@@ -184,6 +206,10 @@ class KCBSParams:
         ``"root"``: only at the root; ``"none"``: plain K-CBS.
     avoid_time : float
         Seconds of one avoiding attempt.
+    joint_max : int
+        Meta-robots of at most this many members are first planned in their
+        composite state (:mod:`stlplan.planners.cbot_group`, cBOT low level
+        only); 0 turns that off.
     lazy_children : bool
         Plan a conflict's second child only when needed: when the first
         child has fewer conflicts than its parent, the second goes into the
@@ -216,6 +242,7 @@ class KCBSParams:
     avoid: str = "none"
     avoid_time: float = 1.0
     lazy_children: bool = True
+    joint_max: int = 4
 
     def __post_init__(self):
         if self.avoid not in ("all", "conflicts", "root", "none"):
@@ -283,11 +310,33 @@ def conflict_constraint(scenario: Scenario, c: Conflict, owner: int, plan: LowLe
     return trajectory_constraint(scenario, owner, plan, t_s, t_e)
 
 
+def _plan_joint(team: Team, members, cons, *, seed: int, mode: str, between: bool):
+    """The composite-state cBOT search for a meta-robot (``cbot_group.plan_joint``), or None."""
+    sc = team.scenario
+    sets = [ConstraintSet(list(team.spec.avoid[q]) + list(cons[q]), list(team.spec.reach[q])) for q in members]
+    out = plan_joint(sc, members, sets, seed=seed, deadline=team.deadline.sub(team.call_time),
+                     params=team.low.params)
+    team.stats["joint_calls"] = team.stats.get("joint_calls", 0) + 1
+    if out is not None:
+        if any(team.spec.reach[q] and not reach_ok(out[q], team.spec.reach[q]) for q in members):
+            out = None
+        else:
+            sub = sc.with_robots([sc.robots[q] for q in members])
+            if detect_conflicts(sub, [out[q] for q in members], mode=mode, between=between):
+                out = None
+    if out is None:
+        team.stats["joint_failures"] = team.stats.get("joint_failures", 0) + 1
+    return out
+
+
 def plan_group(team: Team, members, cons, *, seed: int, orders: int = 6, start_guard: float = 3.0,
-               mode: str = "intersect", between: bool = True):
+               mode: str = "intersect", between: bool = True, joint_max: int = 0):
     """Plan a meta-robot: its members together under their branch constraints.
 
-    Prioritized coupled planning (module docstring): ``orders`` orders are
+    With a cBOT low level and at most ``joint_max`` members, first the
+    composite-state search (:func:`stlplan.planners.cbot_group.plan_joint`,
+    within the low-level time budget). Otherwise, or when that fails,
+    prioritized coupled planning (module docstring): ``orders`` orders are
     tried (longest lower bound first, its reverse, then random ones; a member
     that failed is guarded at its start in the next tries); the first whose
     plans have no conflict among the members is returned.
@@ -305,6 +354,10 @@ def plan_group(team: Team, members, cons, *, seed: int, orders: int = 6, start_g
     """
     members = list(members)
     sc = team.scenario
+    if joint_max and len(members) <= joint_max and isinstance(team.low, CBOTPlanner):
+        plans = _plan_joint(team, members, cons, seed=seed, mode=mode, between=between)
+        if plans is not None:
+            return plans
     first = priority_order(sc, members, quick=team.deadline.remaining() < 2.0)
     tried = [first, first[::-1]]
     rng = np.random.default_rng(derive_seed(seed, 0x6A))
@@ -398,7 +451,7 @@ class _Search:
             lp = self.team.plan(r, cons[r], seed, warm=warm)
             return {r: lp} if lp else None
         return plan_group(self.team, members, cons, seed=seed, orders=P.group_orders, start_guard=P.start_guard,
-                          mode=P.detection, between=P.between)
+                          mode=P.detection, between=P.between, joint_max=P.joint_max)
 
     # ------------------------------------------------------------------ search
     def run(self, name: str, seed: int) -> Result:
