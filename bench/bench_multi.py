@@ -36,7 +36,7 @@ ENVS = ["empty", "cross-hall", "forest", "bugtrap"]
 SIZES = [2, 4, 6, 8, 10, 12, 50]
 
 
-def _run_one(env, n, seed, planner, time_limit, q):
+def _run_one(env, n, seed, planner, time_limit, q, params=None):
     try:
         from stlplan.envs import make_env
         from stlplan.gp import single_threaded_blas
@@ -47,7 +47,7 @@ def _run_one(env, n, seed, planner, time_limit, q):
         lb = float(sum(sc.meta.get("lower_bounds", {}).values())) if isinstance(sc.meta.get("lower_bounds"), dict) \
             else float(sum(sc.meta.get("lower_bounds", []) or [0.0]))
         with single_threaded_blas():
-            res = make_planner(planner).solve(sc, seed=seed, time_limit=time_limit)
+            res = make_planner(planner, **(params or {})).solve(sc, seed=seed, time_limit=time_limit)
         rep = verify(sc, res)
         q.put({"env": env, "n": n, "seed": seed, "planner": planner, "status": res.status.value,
                "verified": bool(rep.success), "runtime_s": res.runtime_s,
@@ -71,10 +71,10 @@ def _warm_up():
     import stlplan.verify  # noqa: F401
 
 
-def run_guarded(env, n, seed, planner, time_limit):
+def run_guarded(env, n, seed, planner, time_limit, params=None):
     ctx = mp.get_context("fork")
     q = ctx.Queue()
-    p = ctx.Process(target=_run_one, args=(env, n, seed, planner, time_limit, q))
+    p = ctx.Process(target=_run_one, args=(env, n, seed, planner, time_limit, q, params))
     t0 = time.time()
     p.start()
     p.join(time_limit + 30)
