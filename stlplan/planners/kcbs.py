@@ -89,11 +89,13 @@ Lazy children (``lazy_children``)
     the runtime in 6 of 7 cases, and solved one that timed out without it.
 Conflict avoidance (``avoid``, off by default)
     The soft tie-breaking of a conflict avoidance table: the root's robots
-    (``"root"``) or also every replan (``"all"``, ``"conflicts"``: only the
-    robots it conflicts with) first try to avoid the other robots' current
-    plans within ``avoid_time``; the extra constraints never enter a node.
-    Measured: fewer constraint-tree nodes but 3-5 % longer paths and no
-    faster (cross-hall 30: 9.6 s root, 14-26 s all/conflicts, 18 s off).
+    (``"root"``) or also every replan (``"all"``) first try to avoid the
+    other robots' current plans within ``avoid_time``; ``"conflicts"``: a
+    replan first tries to resolve all its robot's conflicts in the node at
+    once. The extra constraints never enter a node. Measured (bench/
+    RESULTS.md): fewer constraint-tree nodes, but 3-9 % longer paths
+    (``root``, ``all``) or mixed runtimes (``conflicts``), and 50 robots in
+    the cross-hall stay out of reach; so it is off.
 
 Result stats: ``ct_nodes`` (nodes generated), ``ct_expansions`` (nodes
 expanded), ``conflicts`` (conflicts resolved by splitting or merging),
@@ -203,7 +205,10 @@ class KCBSParams:
         the robot is planned under its branch constraints only. The extra
         constraints are never part of a node (K-CBS's constraint tree is
         unchanged; only which of the valid plans the low level returns).
-        ``"root"``: only at the root; ``"none"``: plain K-CBS.
+        ``"conflicts"``: a replan first tries to meet, besides its branch
+        constraints, the constraints a split would add for every conflict the
+        robot has in the node (all of them resolved at once when it
+        succeeds). ``"root"``: only at the root; ``"none"``: plain K-CBS.
     avoid_time : float
         Seconds of one avoiding attempt.
     joint_max : int
@@ -441,9 +446,11 @@ class _Search:
                 sc = self.team.scenario
                 if P.avoid == "all":
                     others = [q for q in range(len(current)) if q != r]
-                else:
-                    others = sorted({c.j if c.i == r else c.i for c in (conflicts or ()) if r in (c.i, c.j)})
-                soft = [trajectory_constraint(sc, q, current[q]) for q in others]
+                    soft = [trajectory_constraint(sc, q, current[q]) for q in others]
+                else:  # every conflict of r in this node, as the constraint a split would add
+                    pad = P.pad_steps * sc.dt
+                    soft = [conflict_constraint(sc, c, c.j if c.i == r else c.i, current[c.j if c.i == r else c.i],
+                                                pad, P.yield_span) for c in (conflicts or ()) if r in (c.i, c.j)]
                 lp = self.team.plan(r, tuple(cons[r]) + tuple(soft), seed, warm=warm, call_time=P.avoid_time,
                                     soft=True)
                 if lp:
