@@ -230,6 +230,19 @@ class _Problem:
         # we do not know its limit here, so use the same bound as ours (planners share limits)
         return 2.0 * self.step_margin + self.P.margin
 
+    def objective(self, X: np.ndarray) -> np.ndarray:
+        """cBOT's J of rollouts X (B, S, 5) without the smoothness term: cost-to-go of the braking
+        point, heading against the field's descent there, and distance travelled."""
+        P = self.P
+        end = X[:, -1]
+        D, desc = self.field.value_and_heading(self.stop_point(end))
+        # a unicycle must face where it goes: penalize heading away from the field's descent
+        mis = 1.0 - np.cos(end[:, 2] - desc)
+        # distance travelled (rollout plus braking): progress that is not toward the goal costs
+        dxy = np.diff(X[..., :2], axis=1)
+        L = np.sum(np.hypot(dxy[..., 0], dxy[..., 1]), axis=1) + end[:, 3] ** 2 / (2.0 * self.lim.a_max)
+        return D + P.length_weight * L + P.heading_weight * mis * np.minimum(D / 0.5, 1.0)
+
     def stop_point(self, S: np.ndarray) -> np.ndarray:
         """Where a robot in states S (...,5) comes to rest braking at a_max along its heading."""
         v = S[..., 3]
@@ -556,15 +569,7 @@ class CBOTPlanner(LowLevelPlanner):
         """Objective (B,) and constraint margins (B, K) of rollouts X (B, S, 5)."""
         P = pb.P
         end = X[:, -1]
-        ps = pb.stop_point(end)
-        D, desc = pb.field.value_and_heading(ps)
-        # a unicycle must face where it goes: penalize heading away from the field's descent
-        mis = 1.0 - np.cos(end[:, 2] - desc)
-        # distance travelled (rollout plus braking): progress that is not toward the goal costs
-        dxy = np.diff(X[..., :2], axis=1)
-        L = np.sum(np.hypot(dxy[..., 0], dxy[..., 1]), axis=1) + end[:, 3] ** 2 / (2.0 * pb.lim.a_max)
-        J = (D + P.length_weight * L + P.heading_weight * mis * np.minimum(D / 0.5, 1.0)
-             + P.smooth_weight * np.sum(Z * Z, axis=1))
+        J = pb.objective(X) + P.smooth_weight * np.sum(Z * Z, axis=1)
         if pb.lead is not None:
             g = pb.lead.at(tk[-1])
             J = J + P.lead_weight * np.hypot(end[:, 0] - g[0], end[:, 1] - g[1])
@@ -577,17 +582,22 @@ class CBOTPlanner(LowLevelPlanner):
 
     @staticmethod
     def _random_parent(tree: _Tree, rng, max_k: int, max_fails: int = 3) -> int:
-        """A random valid node: a time step drawn uniformly among those the valid nodes
-        occupy, then a node at that step. Stratifying by time keeps early nodes (few, but
-        where a detour around a time-indexed constraint must start) as likely as late ones."""
-        fails = np.asarray(tree.fails)
-        ks = np.asarray(tree.k)
-        ok = fails < max_fails
-        ok[0] = fails[0] < 10 * max_fails  # the root is the last resort: it gets more tries
-        valid = np.flatnonzero(ok & (ks <= max_k))
-        if len(valid) == 0:
-            return -1
-        steps = np.unique(ks[valid])
-        k = steps[rng.integers(len(steps))]
-        at = valid[ks[valid] == k]
-        return int(at[rng.integers(len(at))])
+        return random_valid_node(tree.fails, tree.k, rng, max_k, max_fails)
+
+
+def random_valid_node(fails, ks, rng, max_k: int, max_fails: int = 3) -> int:
+    """A random valid node (fewer than ``max_fails`` failures, step <= ``max_k``): a time step
+    drawn uniformly among those the valid nodes occupy, then a node at that step; -1 if none.
+    Stratifying by time keeps early nodes (few, but where a detour around a time-indexed
+    constraint must start) as likely as late ones."""
+    fails = np.asarray(fails)
+    ks = np.asarray(ks)
+    ok = fails < max_fails
+    ok[0] = fails[0] < 10 * max_fails  # the root is the last resort: it gets more tries
+    valid = np.flatnonzero(ok & (ks <= max_k))
+    if len(valid) == 0:
+        return -1
+    steps = np.unique(ks[valid])
+    k = steps[rng.integers(len(steps))]
+    at = valid[ks[valid] == k]
+    return int(at[rng.integers(len(at))])

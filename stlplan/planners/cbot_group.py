@@ -46,7 +46,7 @@ from ..gp import GaussianProcess, best_feasible, constrained_ei, probability_of_
 from ..result import Status
 from ..scenario import Scenario
 from .base import Deadline, LowLevelPlan
-from .cbot import CBOTParams, _Problem
+from .cbot import CBOTParams, _Problem, random_valid_node
 
 __all__ = ["plan_joint"]
 
@@ -121,17 +121,7 @@ def _search(sc, members, robots, pbs, P, rng, seed, deadline, max_nodes):
         return np.column_stack([st, np.maximum(co, -5.0), pr])
 
     def random_parent():
-        fails = np.asarray(T_fail)
-        ks = np.asarray(T_k)
-        ok = fails < P.max_fails
-        ok[0] = fails[0] < 10 * P.max_fails
-        valid = np.flatnonzero(ok & (ks <= horizon_k - ext))
-        if len(valid) == 0:
-            return -1
-        steps = np.unique(ks[valid])
-        kk = steps[rng.integers(len(steps))]
-        at = valid[ks[valid] == kk]
-        return int(at[rng.integers(len(at))])
+        return random_valid_node(T_fail, T_k, rng, horizon_k - ext, P.max_fails)
 
     while True:
         if deadline.expired() or len(T_S) >= max_nodes:
@@ -179,17 +169,8 @@ def _search(sc, members, robots, pbs, P, rng, seed, deadline, max_nodes):
             return X
 
         def evaluate(X, Z):
-            end = X[:, -1]
-            J = np.zeros(len(X))
-            for m, pb in enumerate(pbs):
-                e = end[:, m]
-                ps = pb.stop_point(e)
-                D, desc = pb.field.value_and_heading(ps)
-                mis = 1.0 - np.cos(e[:, 2] - desc)
-                dxy = np.diff(X[:, :, m, :2], axis=1)
-                L = np.sum(np.hypot(dxy[..., 0], dxy[..., 1]), axis=1) + e[:, 3] ** 2 / (2.0 * pb.lim.a_max)
-                J += D + P.length_weight * L + P.heading_weight * mis * np.minimum(D / 0.5, 1.0)
-            J += P.smooth_weight * np.sum(Z.reshape(len(Z), -1) ** 2, axis=1)
+            J = sum(pb.objective(X[:, :, m]) for m, pb in enumerate(pbs))
+            J = J + P.smooth_weight * np.sum(Z.reshape(len(Z), -1) ** 2, axis=1)
             return J, clear_all(X[:, 1:], tk[1:])
 
         tk = t_c + tk_look
