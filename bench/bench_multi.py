@@ -146,6 +146,31 @@ def table(recs) -> str:
     return "\n".join(lines)
 
 
+def pivot(recs) -> str:
+    """Per environment: planners x team sizes, each cell 'success % / median runtime s / length ratio'."""
+    s = summarize(recs)
+    skipped = {(r["env"], r["planner"], r["n"]) for r in recs if r.get("status") == "not_run"}
+    out = []
+    for env in [e for e in ENVS if any(k[0] == e for k in s)]:
+        sizes = sorted({k[2] for k in s if k[0] == env} | {k[2] for k in skipped if k[0] == env})
+        out.append(f"**Env {ENVS.index(env) + 1}: {env}** (cell: verified success / median runtime / median "
+                   "total length over the lower bound; runs per cell in brackets)\n")
+        out.append("| planner | " + " | ".join(f"{n}" for n in sizes) + " |")
+        out.append("|---|" + "---|" * len(sizes))
+        for pl in [p for p in PLANNERS if any(k[0] == env and k[1] == p for k in set(s) | skipped)]:
+            cells = []
+            for n in sizes:
+                c = s.get((env, pl, n))
+                if c is None:
+                    cells.append("not run" if (env, pl, n) in skipped else "")
+                    continue
+                ratio = "-" if c["ratio_med"] != c["ratio_med"] else f"{c['ratio_med']:.2f}"
+                cells.append(f"{100 * c['success']:.0f} % / {c['runtime_med']:.2f} s / {ratio} ({c['runs']})")
+            out.append(f"| {pl} | " + " | ".join(cells) + " |")
+        out.append("")
+    return "\n".join(out)
+
+
 def plot(recs, path):
     import matplotlib
 
@@ -191,12 +216,15 @@ def main(argv=None):
     ap.add_argument("--out", default="bench/out/multi.jsonl",
                     help="records file; --table/--plot accept several, comma-separated")
     ap.add_argument("--table", action="store_true", help="print the table of the records in --out and exit")
+    ap.add_argument("--pivot", action="store_true", help="print one planners x sizes table per environment and exit")
     ap.add_argument("--plot", default=None, help="draw the figure of the records in --out to this file and exit")
     a = ap.parse_args(argv)
-    if a.table or a.plot:
+    if a.table or a.plot or a.pivot:
         recs = [r for path in a.out.split(",") for r in load(path)]
         if a.table:
             print(table(recs))
+        if a.pivot:
+            print(pivot(recs))
         if a.plot:
             plot(recs, a.plot)
         return
