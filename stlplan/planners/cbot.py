@@ -133,6 +133,10 @@ class CBOTParams:
         Scale of the time the lead waits at the start for a robot at rest
         (its turn to the field's descent at ``omega_max`` plus half the time
         to reach ``v_max``); 0: the lead leaves at once.
+    lead_min : int
+        A lead is used only under at least this many time-indexed
+        constraints. 1 (default): measured, 4 left a 30-robot cross-hall
+        unsolved that 1 solves in 11 s (bench/RESULTS.md).
     lead_after : int
         The lead is built (from the root) once the tree has failed this many
         extensions: easy queries never pay for it.
@@ -172,6 +176,7 @@ class CBOTParams:
     lead_tau: float = 0.25
     lead_hold: float = 1.0
     lead_after: int = 0
+    lead_min: int = 1
     lead_lag: float = 1.0
     lead_rebuilds: int = 30
 
@@ -394,7 +399,7 @@ class CBOTPlanner(LowLevelPlanner):
         kroot = len(prefix) - 1
         pb.lead = None
         leads = {}  # node -> the lead its subtree tracks (children inherit their parent's)
-        use_lead = P.lead and bool(cons.items)
+        use_lead = P.lead and len(cons.items) >= max(1, P.lead_min)
 
         def lead_from(i: int):
             """A lead from node i (its position, time and, at rest, its turn)."""
