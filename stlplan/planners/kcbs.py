@@ -86,7 +86,7 @@ Lazy children (``lazy_children``)
     parent, the second child is put into the open list unplanned (with the
     parent's cost and conflicts) and planned only if it is popped. On
     cross-hall and bugtrap teams of 20-50 robots (bench/RESULTS.md) this cut
-    the runtime in 6 of 7 cases, and solved one that timed out without it.
+    the runtime in 5 of 7 cases, and solved one that timed out without it.
 Conflict avoidance (``avoid``, off by default)
     The soft tie-breaking of a conflict avoidance table: the root's robots
     (``"root"``) or also every replan (``"all"``) first try to avoid the
