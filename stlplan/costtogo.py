@@ -37,8 +37,9 @@ _FREE_CACHE: dict = {}
 
 
 def _free_mask(scenario: Scenario, shape: str, size: float, margin: float, h: float, gx, gy) -> np.ndarray:
-    """Grid cells where the footprint clears the static obstacles (cached per scenario and footprint)."""
-    key = (id(scenario), shape, size, margin, h)
+    """Grid cells where the footprint clears the static obstacles (cached per scenario, footprint and grid:
+    the cost-to-go grid has its nodes on the bounds, the lead's grid its cell centres)."""
+    key = (id(scenario), shape, size, margin, h, float(gx[0]), float(gy[0]), len(gx), len(gy))
     hit = _FREE_CACHE.get(key)
     if hit is not None and hit[0] is scenario:
         return hit[1]

@@ -103,3 +103,19 @@ def test_lead_holds_at_the_start_unless_the_start_is_taken():
     assert lead is not None
     q = cons.items[0].position(lead.t)
     assert np.min(np.max(np.abs(lead.xy - q), axis=1)) > 0.5
+
+
+def test_lead_and_cost_to_go_grids_of_the_same_cell_size_do_not_share_a_cache_entry():
+    # a 32 m map gives the cost-to-go grid 0.2 m cells (extent / 160), the lead's default: the two
+    # grids differ in origin (nodes on the bounds vs cell centres) and size
+    sc = _scenario(bounds=[0, 0, 32, 10], obstacles=[{"type": "box", "center": [15.5, 2], "size": [1, 4]}],
+                   robots=[{"name": "a", "start": [1, 5, 0], "goal": [30, 5], "size": 0.2}])
+    r = sc.robots[0]
+    field = CostToGo.for_robot(sc, r)
+    assert field.h == pytest.approx(0.2)
+    cons = ConstraintSet([_crosser()])
+    lead = SpaceTimeLead.build(sc, r, cons, r.start_xy, 0.0, field=field, need=0.1, v_max=r.dynamics.v_max)
+    assert lead is not None and np.allclose(lead.xy[-1], [30, 5])
+    (grid,) = cons._lead_grids.values()
+    assert grid.free.shape == (len(grid.gx), len(grid.gy)) == (160, 50)
+    assert not grid.free[76:80, :20].any()  # the wall x in [15, 16], y in [0, 4], grown by the footprint
