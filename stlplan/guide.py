@@ -75,7 +75,8 @@ def _dilate(mask: np.ndarray) -> np.ndarray:
 
 
 class SpaceTimeLead:
-    """A lead: positions at the layer times ``t0 + k tau`` (module docstring); ``at(t)`` interpolates.
+    """A lead: positions at ``t0`` and at the layer times ``m tau`` after it (module docstring); ``at(t)``
+    interpolates.
 
     Build with :meth:`build`, which returns None when no lead exists on the grid.
     """
@@ -195,7 +196,7 @@ class _LayerGrid:
         X, Y = np.meshgrid(self.gx, self.gy, indexing="ij")
         self.F = field(np.stack([X, Y], axis=-1))
         self.M = int(math.floor(horizon / tau + 1e-9))
-        self._park: dict = {}
+        self._t_park = None
         self._blocked: dict = {}
         items = cons.items
         self.items = bool(items)
@@ -220,11 +221,10 @@ class _LayerGrid:
                 min(ny - 1, max(0, int((p[1] - self.y0) / self.h))))
 
     def park_from(self, t0: float) -> float:
-        hit = self._park.get("t")
-        if hit is None:
+        if self._t_park is None:
             r = self.robot
-            hit = self._park["t"] = park_time(self.cons, r.goal_xy, r.shape, r.size, self.scenario.dt, self.need)
-        return max(hit, t0)
+            self._t_park = park_time(self.cons, r.goal_xy, r.shape, r.size, self.scenario.dt, self.need)
+        return max(self._t_park, t0)
 
     def blocked(self, m: int):
         """Cells blocked at layer m or m - 1 (the move between them), or None when nothing is."""

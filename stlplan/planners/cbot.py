@@ -49,7 +49,7 @@ from ..costtogo import CostToGo
 from ..dynamics import rollout_commands
 from ..geometry import World
 from ..guide import SpaceTimeLead
-from ..gp import GaussianProcess, best_feasible, constrained_ei, probability_of_feasibility, single_threaded_blas
+from ..gp import best_feasible, constrained_ei, fit_many, probability_of_feasibility, single_threaded_blas
 from ..result import Status
 from ..scenario import Robot, Scenario, Unicycle
 from .base import Deadline, LowLevelPlan, LowLevelPlanner, register
@@ -80,11 +80,6 @@ class CBOTParams:
         every ``hyper_every`` windows, ``hyper_iters`` L-BFGS steps
         warm-started from the previous fit (in between the previous
         hyperparameters are reused).
-    hyper_first : bool
-        Fit the hyperparameters on the first window (then every
-        ``hyper_every``); False starts from ``lengthscale`` / ``noise_var``
-        (close to the median fit, see bench/RESULTS.md) and fits first on
-        window ``hyper_every``.
     shared_kernel : bool
         False (the paper): one GP per model (J and each c_k), each with its
         own hyperparameters. True: the models share one kernel, so one
@@ -156,7 +151,6 @@ class CBOTParams:
     lengthscale: float = 0.6
     noise_var: float = 1e-4
     hyper_every: int = 10
-    hyper_first: bool = True
     hyper_iters: int = 3
     shared_kernel: bool = False
     explore_prob: float = 0.05
@@ -182,18 +176,18 @@ class CBOTParams:
 
 
 @functools.lru_cache(maxsize=256)
-def _unit_points_cached(n: int, seed: int) -> np.ndarray:
+def _unit_points_cached(n: int, seed: int, d: int) -> np.ndarray:
     from scipy.stats import qmc
 
     m = int(math.ceil(math.log2(max(n, 2))))
-    U = qmc.Sobol(d=2, scramble=True, seed=seed).random_base2(m)[:n]
+    U = qmc.Sobol(d=d, scramble=True, seed=seed).random_base2(m)[:n]
     U.setflags(write=False)
     return U
 
 
-def _unit_points(n: int, seed: int) -> np.ndarray:
-    """n space-filling points in [0, 1)^2 (scrambled Sobol, one scramble per seed)."""
-    return _unit_points_cached(int(n), int(seed) % 4096)
+def _unit_points(n: int, seed: int, d: int = 2) -> np.ndarray:
+    """n space-filling points in [0, 1)^d (scrambled Sobol, one scramble per seed)."""
+    return _unit_points_cached(int(n), int(seed) % 4096, int(d))
 
 
 class _Problem:
@@ -502,27 +496,16 @@ class CBOTPlanner(LowLevelPlanner):
             Y = np.column_stack([J, C])
             # hyperparameters: a few warm-started L-BFGS steps on the marginal likelihood on the first
             # window and every hyper_every windows after it
-            opt = "lbfgs" if (P.hyper_every > 0 and it % P.hyper_every == (1 if P.hyper_first else 0)) else None
+            opt = "lbfgs" if (P.hyper_every > 0 and it % P.hyper_every == 1) else None
             cmd_all = np.vstack([cmd, window(Ucand)])
             Zall = 2.0 * (cmd_all - lo) / span - 1.0
-            if P.shared_kernel:
-                # one Cholesky for all models: they share the kernel's hyperparameters
-                gp = GaussianProcess(normalize_y=True)
-                gp.fit(Z, Y, optimize=opt, warm_start=theta[0], max_iter=P.hyper_iters)
-                theta[0] = gp.theta_
-                mu, sd = gp.predict(Zall, return_std=True)
-                stats["gp_fits"] += 1
-            else:
-                if len(theta) < Y.shape[1]:
-                    theta = theta + [theta[0].copy() for _ in range(Y.shape[1] - len(theta))]
-                mu = np.empty((len(Zall), Y.shape[1]))
-                sd = np.empty_like(mu)
-                for q in range(Y.shape[1]):
-                    gp = GaussianProcess(normalize_y=True)
-                    gp.fit(Z, Y[:, q], optimize=opt, warm_start=theta[q], max_iter=P.hyper_iters)
-                    theta[q] = gp.theta_
-                    mu[:, q], sd[:, q] = gp.predict(Zall, return_std=True)
-                stats["gp_fits"] += Y.shape[1]
+            # one GP per model (J and each c_k), or with shared_kernel one Cholesky for all
+            if len(theta) < Y.shape[1]:
+                theta = theta + [theta[0].copy() for _ in range(Y.shape[1] - len(theta))]
+            mu, sd, th = fit_many(Z, Y, Zall, np.array(theta[:Y.shape[1]]), optimize=opt, max_iter=P.hyper_iters,
+                                  share_hyperparameters=P.shared_kernel)
+            theta[:Y.shape[1]] = list(th)
+            stats["gp_fits"] += 1 if P.shared_kernel else Y.shape[1]
             best = best_feasible(J, C)
             acq = constrained_ei(mu[:, 0], sd[:, 0], mu[:, 1:], sd[:, 1:], best)
             pick = int(np.argmax(acq))

@@ -42,21 +42,19 @@ import numpy as np
 from ..constraints import ConstraintSet
 from ..dynamics import rollout_commands
 from ..geometry import pair_clearance
-from ..gp import GaussianProcess, best_feasible, constrained_ei, probability_of_feasibility, single_threaded_blas
+from ..gp import best_feasible, constrained_ei, fit_many, probability_of_feasibility, single_threaded_blas
 from ..result import Status
 from ..scenario import Scenario
 from .base import Deadline, LowLevelPlan
-from .cbot import CBOTParams, _Problem, random_valid_node
+from .cbot import CBOTParams, _Problem, _unit_points, random_valid_node
 
 __all__ = ["plan_joint"]
 
 
-def _disc_points(n: int, k: int, seed: int) -> np.ndarray:
-    """n points, each k points in the unit disc (polar map of a scrambled Sobol set) -> (n, k, 2)."""
-    from scipy.stats import qmc
-
-    m = int(math.ceil(math.log2(max(n, 2))))
-    U = qmc.Sobol(d=2 * k, scramble=True, seed=seed).random_base2(m)[:n].reshape(n, k, 2)
+def _disc_points(n: int, k: int, seed: int, shift: np.ndarray) -> np.ndarray:
+    """n points, each k points in the unit disc -> (n, k, 2): cBOT's cached scrambled Sobol set in
+    2k dimensions, shifted by ``shift`` (2k,) modulo 1, mapped to the discs (polar)."""
+    U = ((_unit_points(n, seed, 2 * k) + shift) % 1.0).reshape(n, k, 2)
     r = np.sqrt(U[..., 0])
     a = 2.0 * math.pi * U[..., 1]
     return np.stack([r * np.cos(a), r * np.sin(a)], axis=-1)
@@ -73,7 +71,6 @@ def plan_joint(scenario: Scenario, members: list[int], cons: list[ConstraintSet]
     P = replace(params or CBOTParams(), lead=False)
     rng = np.random.default_rng(seed)
     robots = [scenario.robots[q] for q in members]
-    k = len(robots)
     with single_threaded_blas():
         pbs = [_Problem(r, scenario, cons[m], P) for m, r in enumerate(robots)]
         return _search(scenario, members, robots, pbs, P, rng, seed, deadline, max_nodes)
@@ -98,9 +95,6 @@ def _search(sc, members, robots, pbs, P, rng, seed, deadline, max_nodes):
     stats = {"samples": 0, "expansions": 0, "failures": 0}
     cur = 0
     it = 0
-
-    def can_park(m, p, t0):
-        return pbs[m].parked_ok(p, t0)
 
     def clear_all(X, tt):
         """Margins (B, 3) of joint rollouts X (B, S, k, 5) at times tt (S,): static, own constraints, pairs."""
@@ -144,13 +138,13 @@ def _search(sc, members, robots, pbs, P, rng, seed, deadline, max_nodes):
                 continue
             sp = pb.stop_point(S[m])
             if (np.max(np.abs(sp - goals[m])) <= sc.goal_radius - 0.5 * pb.lim.v_max * dt - 1e-6
-                    and pb.lim.v_min <= 0.0 and can_park(m, sp, t_c + S[m, 3] / pb.lim.a_max + dt)):
+                    and pb.lim.v_min <= 0.0 and pb.parked_ok(sp, t_c + S[m, 3] / pb.lim.a_max + dt)):
                 continue  # brake: command (0, 0)
             free.append(m)
         nf = len(free)
         n = P.n_samples + 5 * max(0, nf - 1)
         if nf:
-            U = _disc_points(n, nf, seed + it)
+            U = _disc_points(n, nf, seed, rng.random(2 * nf))
             Zs = np.concatenate([np.zeros((1, nf, 2)), U], axis=0)  # z = 0 keeps the current velocities
         else:
             Zs = np.zeros((1, 0, 2))
@@ -181,21 +175,15 @@ def _search(sc, members, robots, pbs, P, rng, seed, deadline, max_nodes):
         pick_X = None
         if nf:
             Zf = Zs.reshape(len(Zs), -1)
-            cand = _disc_points(P.n_candidates, nf, seed + 7919 + it)
+            cand = _disc_points(P.n_candidates, nf, seed + 1, rng.random(2 * nf))
             Zall = np.concatenate([Zf, cand.reshape(len(cand), -1)], axis=0)
             Y = np.column_stack([J, C])
             opt = "lbfgs" if (P.hyper_every > 0 and it % P.hyper_every == 1) else None
-            mu = np.empty((len(Zall), Y.shape[1]))
-            sd = np.empty_like(mu)
             d = Zf.shape[1]
-            for q in range(Y.shape[1]):
-                th = theta.get((q, d))
-                if th is None:
-                    th = np.log(np.r_[np.full(d, P.lengthscale), 1.0, P.noise_var])
-                gp = GaussianProcess(normalize_y=True)
-                gp.fit(Zf, Y[:, q], optimize=opt, warm_start=th, max_iter=P.hyper_iters)
-                theta[(q, d)] = gp.theta_
-                mu[:, q], sd[:, q] = gp.predict(Zall, return_std=True)
+            th = theta.get(d)  # per window dimension (the number of free members changes)
+            if th is None:
+                th = np.tile(np.log(np.r_[np.full(d, P.lengthscale), 1.0, P.noise_var]), (Y.shape[1], 1))
+            mu, sd, theta[d] = fit_many(Zf, Y, Zall, th, optimize=opt, max_iter=P.hyper_iters)
             acq = constrained_ei(mu[:, 0], sd[:, 0], mu[:, 1:], sd[:, 1:], best_feasible(J, C))
             pick = int(np.argmax(acq))
             explore = rng.random() < (P.revisit_explore_prob if T_child[cur] else P.explore_prob)
@@ -231,7 +219,7 @@ def _search(sc, members, robots, pbs, P, rng, seed, deadline, max_nodes):
         pk = parked.copy()
         for m, pb in enumerate(pbs):
             if not pk[m] and kc + ext >= start_k[m] and abs(Sn[m, 3]) < 1e-9 and abs(Sn[m, 4]) < 1e-9 \
-                    and np.max(np.abs(Sn[m, :2] - goals[m])) <= sc.goal_radius - 1e-6 and can_park(m, Sn[m, :2], tn):
+                    and np.max(np.abs(Sn[m, :2] - goals[m])) <= sc.goal_radius - 1e-6 and pb.parked_ok(Sn[m, :2], tn):
                 pk[m] = True
         T_child[cur] += 1
         T_S.append(Sn)

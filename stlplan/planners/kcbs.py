@@ -217,7 +217,7 @@ class KCBSParams:
         only); 0 turns that off.
     lazy_children : bool
         Plan a conflict's second child only when needed: when the first
-        child has fewer conflicts than its parent, the second goes into the
+        child has no more conflicts than its parent, the second goes into the
         open list unplanned (with the parent's cost and conflicts, so it is
         popped only when it would have been expanded) and is planned then.
         Every child is still reachable; about half the low-level calls of a
@@ -283,21 +283,23 @@ class _Node:
 
 @dataclass
 class _Pending:
-    """A child not planned yet (``lazy_children``): robot ``a`` of ``parent`` to avoid ``b`` over ``c``."""
+    """A child not planned yet (``lazy_children``): robot ``a`` of ``parent`` to avoid ``b`` over ``c``.
+
+    In the open list it stands with its parent's cost, length and conflicts."""
 
     parent: _Node
     c: Conflict
     a: int
     b: int
     count: int
-    conflicts: list  # the parent's (what the focal search compares)
-    cost: float
-    length: float
     id: int
-    depth: int
+
+    @property
+    def conflicts(self):
+        return self.parent.conflicts
 
     def key(self):
-        return (self.cost, self.length, self.id)
+        return (self.parent.cost, self.parent.length, self.id)
 
 
 def conflict_constraint(scenario: Scenario, c: Conflict, owner: int, plan: LowLevelPlan, pad: float,
@@ -556,8 +558,7 @@ class _Search:
                     # the first child already removed conflicts: the second waits in the open list
                     # (with the parent's cost and conflicts) and is planned only if it is popped
                     a2, b2 = sides[1]
-                    pend = _Pending(node, c, a2, b2, count, node.conflicts, node.cost, node.length,
-                                    next(self.ids), node.depth)
+                    pend = _Pending(node, c, a2, b2, count, next(self.ids))
                     heapq.heappush(open_, (pend.key(), pend))
                     self.stats["deferred"] += 1
                     break

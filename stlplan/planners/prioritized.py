@@ -236,7 +236,8 @@ class Team:
         budget = self.call_time if call_time is None else min(call_time, self.call_time)
         lp = self.low.plan(sc.robots[r], sc, cs, seed=seed, deadline=self.deadline.sub(budget), warm=warm)
         st = self.stats
-        st["soft_calls" if soft else "low_level_calls"] = st.get("soft_calls" if soft else "low_level_calls", 0) + 1
+        calls, failures = ("soft_calls", "soft_failures") if soft else ("low_level_calls", "low_level_failures")
+        st[calls] = st.get(calls, 0) + 1
         v = lp.stats.get("samples", 0)
         st["samples"] += v if isinstance(v, (int, float)) else 0
         # tree growth: 'expansions' where the planner counts them, else the nodes it added
@@ -245,8 +246,7 @@ class Team:
         if lp and self.spec.reach[r] and not reach_ok(lp, self.spec.reach[r]):
             lp = LowLevelPlan(Status.FAILED, stats=lp.stats, message="plan misses a reach-by deadline of the spec")
         if not lp:
-            key = "soft_failures" if soft else "low_level_failures"
-            st[key] = st.get(key, 0) + 1
+            st[failures] = st.get(failures, 0) + 1
         return lp
 
     def result(self, name: str, plans, status=Status.SOLVED, message: str = "", stats: dict | None = None) -> Result:
