@@ -14,6 +14,7 @@ Usage::
     python bench/bench_single.py                      # 100 queries, 10 s limit
     python bench/bench_single.py --queries 20 --planners cbot
     python bench/bench_single.py --json bench/out/single.json
+    python bench/bench_single.py --queries 30 --planners cbot,nc --variant 'nc=cbot:{"connect_dist": 0}'
 
 The cost-to-go field of a query is built inside the first plan of that
 scenario and counts in its planning time.
@@ -47,7 +48,9 @@ def smoothness(tr) -> float:
     return float(np.sum(alpha ** 2 * dt))
 
 
-def run(planners, envs, n, time_limit, seed0=0, distance20=True):
+def run(planners, envs, n, time_limit, seed0=0, distance20=True, variants=None):
+    """``planners``: labels, each a registered name or a key of ``variants`` (label -> (name, params))."""
+    variants = variants or {}
     rows = []
     suites = [(env, [make_query(env, seed0 + s) for s in range(n)]) for env in envs]
     if distance20:
@@ -56,7 +59,8 @@ def run(planners, envs, n, time_limit, seed0=0, distance20=True):
     make_planner("cbot").solve(suites[0][1][0], seed=0, time_limit=time_limit)
     for env, queries in suites:
         for name in planners:
-            pl = make_planner(name)
+            base, params = variants.get(name, (name, {}))
+            pl = make_planner(base, **params)
             recs = []
             for s, sc0 in enumerate(queries):
                 sc = sc0.with_robots(sc0.robots)  # a fresh object: no field cached across planners
@@ -110,11 +114,22 @@ def main(argv=None):
     ap.add_argument("--planners", default="cbot,rrt")
     ap.add_argument("--envs", default=",".join(ENV_NAMES))
     ap.add_argument("--json", default=None, help="also write the raw records here")
+    ap.add_argument("--variant", action="append", default=[], metavar="LABEL=NAME:JSON",
+                    help="a planner with parameters, e.g. 'cbot-noconnect=cbot:{\"connect_dist\": 0}'; "
+                         "run it by putting LABEL in --planners")
     a = ap.parse_args(argv)
     planners = a.planners.split(",")
+    variants = {}
+    for v in a.variant:
+        label, _, rest = v.partition("=")
+        name, _, js = rest.partition(":")
+        try:
+            variants[label] = (name, json.loads(js) if js else {})
+        except json.JSONDecodeError as e:
+            ap.error(f"--variant {v!r}: parameters are not JSON ({e.msg})")
     t0 = time.time()
     with single_threaded_blas():
-        rows = run(planners, a.envs.split(","), a.queries, a.time_limit)
+        rows = run(planners, a.envs.split(","), a.queries, a.time_limit, variants=variants)
     print(f"Single-robot benchmark, {a.queries} queries per environment, {a.time_limit:g} s limit; "
           f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, {date.today()}; "
           f"wall {time.time() - t0:.0f} s\n")

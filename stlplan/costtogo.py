@@ -22,6 +22,8 @@ True
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .geometry import World
@@ -176,6 +178,26 @@ class CostToGo:
         F = self.field
         return ((1 - fu) * (1 - fv) * F[i, j] + fu * (1 - fv) * F[i + 1, j]
                 + (1 - fu) * fv * F[i, j + 1] + fu * fv * F[i + 1, j + 1])
+
+    def descent(self, x: float, y: float) -> tuple[float, float]:
+        """:meth:`value_and_heading` at one point, in Python floats (for closed-loop steering)."""
+        if self.euclidean:
+            dx, dy = self.goal[0] - x, self.goal[1] - y
+            return math.hypot(dx, dy), math.atan2(dy, dx)
+        u = min(max((x - self.x0) / self.h, 0.0), self.nx - 1.000001)
+        v = min(max((y - self.y0) / self.h, 0.0), self.ny - 1.000001)
+        i, j = int(u), int(v)
+        fu, fv = u - i, v - j
+        F = self._rows if hasattr(self, "_rows") else self._make_rows()
+        f00, f10, f01, f11 = F[i][j], F[i + 1][j], F[i][j + 1], F[i + 1][j + 1]
+        val = (1 - fu) * (1 - fv) * f00 + fu * (1 - fv) * f10 + (1 - fu) * fv * f01 + fu * fv * f11
+        gx = (1 - fv) * (f10 - f00) + fv * (f11 - f01)
+        gy = (1 - fu) * (f01 - f00) + fu * (f11 - f10)
+        return val, math.atan2(-gy, -gx)
+
+    def _make_rows(self):
+        self._rows = self.field.tolist()
+        return self._rows
 
     def value_and_heading(self, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Field value and direction (radians) of its steepest descent at P (..., 2).

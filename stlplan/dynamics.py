@@ -13,11 +13,13 @@ Arrays are batched: states (B, 5), commands (B, 2), rollouts (B, steps + 1, 5).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .scenario import SingleIntegrator, Unicycle
 
-__all__ = ["rk4_step", "rollout_commands", "accel_toward", "rollout_single_integrator", "STATE_DIM"]
+__all__ = ["rk4_step", "rollout_commands", "accel_toward", "rollout_single_integrator", "steer_to", "STATE_DIM"]
 
 STATE_DIM = 5
 
@@ -155,6 +157,75 @@ def rollout_commands(S0: np.ndarray, cmd: np.ndarray, steps: int, h: float, lim:
             return _NUMBA_ROLLOUT(S, cmd, int(steps), float(h), float(lim.v_min), float(lim.v_max),
                                   float(lim.omega_max), float(lim.a_max), float(lim.alpha_max))
     return _rollout_numpy(S, cmd, steps, h, lim)
+
+
+def _rk4_scalar(x, y, th, v, w, a, al, h):
+    """:func:`rk4_step` for one state, in Python floats (the same stages)."""
+    h2 = 0.5 * h
+    v2, w2, v4, w4 = v + h2 * a, w + h2 * al, v + h * a, w + h * al
+    th2a, th2b, th4 = th + h2 * w, th + h2 * w2, th + h * w2
+    c1, s1 = math.cos(th), math.sin(th)
+    c2, s2 = math.cos(th2a), math.sin(th2a)
+    c3, s3 = math.cos(th2b), math.sin(th2b)
+    c4, s4 = math.cos(th4), math.sin(th4)
+    return (x + h / 6.0 * (v * c1 + 2 * v2 * c2 + 2 * v2 * c3 + v4 * c4),
+            y + h / 6.0 * (v * s1 + 2 * v2 * s2 + 2 * v2 * s3 + v4 * s4),
+            th + h / 6.0 * (w + 2 * w2 + 2 * w2 + w4), v4, w4)
+
+
+def steer_to(S0: np.ndarray, goal, h: float, lim: Unicycle, tol: float, max_steps: int,
+             guide=None, gain: float = 2.0, lag: float = 0.3) -> np.ndarray | None:
+    """Closed-loop unicycle approach to a point, ending at rest within ``tol`` (inf-norm) of it.
+
+    ``guide(x, y) -> (distance, heading)``, when given, says how far the
+    point is and which way to head (e.g. a cost-to-go field's descent, which
+    goes around obstacles); by default the straight line. Each step commands
+    a turn rate toward that heading (``gain`` times the heading error, at
+    most ``sqrt(2 alpha_max |error|)`` so that it can stop turning in time)
+    and a speed that can still brake to rest before the point (``v <=
+    sqrt(2 a_max d)``, scaled by the cosine of the heading error, zero beyond
+    45 degrees); both are tracked with time constant ``lag`` within the
+    acceleration bounds and integrated with RK4 (the stages of
+    :func:`rk4_step`): every limit holds by construction. Obstacles are
+    ignored (the caller checks the result).
+
+    Returns (n + 1, 5) states from ``S0`` to rest, or None when it does not
+    come to rest within ``tol`` in ``max_steps`` steps.
+    """
+    gx, gy = float(goal[0]), float(goal[1])
+    x, y, th, v, w = (float(q) for q in np.asarray(S0, float).reshape(STATE_DIM))
+    am, alm, vmin, vmax, wm = lim.a_max, lim.alpha_max, lim.v_min, lim.v_max, lim.omega_max
+    out = [(x, y, th, v, w)]
+    stop = 0.5 * tol
+    c45 = math.sqrt(0.5)
+    for _ in range(int(max_steps)):
+        dx, dy = gx - x, gy - y
+        if abs(dx) <= tol and abs(dy) <= tol and v == 0.0 and w == 0.0:
+            return np.array(out)
+        d = math.hypot(dx, dy)
+        if d <= stop:
+            vc = wc = 0.0
+        else:
+            psi = math.atan2(dy, dx)
+            if guide is not None and d > tol:
+                d, psi = guide(x, y)
+            e = math.remainder(psi - th, 2.0 * math.pi)
+            wc = math.copysign(min(wm, gain * abs(e), 0.9 * math.sqrt(2.0 * alm * abs(e))), e)
+            ce = math.cos(e)
+            vc = min(vmax, 0.9 * math.sqrt(2.0 * am * max(d - stop, 0.0))) * ce if ce > c45 else 0.0
+        # first-order tracking (time constant lag) of the commands, within the acceleration limits
+        # (the last 0.05 m/s or rad/s in one step: an exponential approach would never arrive)
+        a = min(max((vc - v) / (h if abs(vc - v) <= 0.05 else max(h, lag)), -am), am)
+        al = min(max((wc - w) / (h if abs(wc - w) <= 0.05 else max(h, lag)), -alm), alm)
+        x, y, th, v, w = _rk4_scalar(x, y, th, v, w, a, al, h)
+        v = min(max(v, vmin), vmax)
+        w = min(max(w, -wm), wm)
+        if abs(v) < 1e-12:
+            v = 0.0
+        if abs(w) < 1e-12:
+            w = 0.0
+        out.append((x, y, th, v, w))
+    return None
 
 
 def rollout_single_integrator(P0: np.ndarray, vel: np.ndarray, steps: int, h: float,

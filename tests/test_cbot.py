@@ -120,3 +120,68 @@ def test_rollouts_numba_match_numpy():
     a = rollout_commands(S0, cmd, 15, 0.1, Unicycle())
     b = rollout_commands(S0, cmd, 15, 0.1, Unicycle(), backend="numpy")
     assert np.max(np.abs(a - b)) < 1e-12
+
+
+def test_steer_to_rests_in_tolerance_within_limits():
+    from stlplan.dynamics import rk4_step, steer_to
+    from stlplan.scenario import Unicycle
+
+    lim = Unicycle()
+    for S0, goal in (([0, 0, 0, 0, 0], [3, 2]), ([1, 1, 2.5, 0.6, 0.3], [-1, 0.5]), ([0, 0, 0, 0, 0], [0.3, 0])):
+        X = steer_to(np.array(S0, float), goal, 0.1, lim, 0.1, 400)
+        assert X is not None and np.allclose(X[0], S0)
+        assert np.max(np.abs(X[-1, :2] - goal)) <= 0.1 and X[-1, 3] == 0.0 and X[-1, 4] == 0.0
+        assert np.all(X[:, 3] >= lim.v_min) and np.all(X[:, 3] <= lim.v_max)
+        assert np.all(np.abs(X[:, 4]) <= lim.omega_max)
+        a, al = np.diff(X[:, 3]) / 0.1, np.diff(X[:, 4]) / 0.1
+        assert np.all(np.abs(a) <= lim.a_max + 1e-9) and np.all(np.abs(al) <= lim.alpha_max + 1e-9)
+        # each step is the batched RK4 step with the accelerations it implies
+        k = len(X) // 2
+        nxt = rk4_step(X[k][None], a[k:k + 1], al[k:k + 1], 0.1)[0]
+        assert np.allclose(nxt, X[k + 1], atol=1e-12)
+    assert steer_to(np.zeros(5), [5, 0], 0.1, lim, 0.1, 20) is None  # too few steps to arrive
+
+
+def test_costtogo_descent_matches_vectorized():
+    from stlplan.costtogo import CostToGo
+
+    sc = _scenario(obstacles=[{"type": "box", "center": [5, 5], "size": [2, 2]}])
+    f = CostToGo.for_robot(sc, sc.robots[0], margin=0.01)
+    P = np.random.default_rng(3).uniform(0, 10, (200, 2))
+    val, hd = f.value_and_heading(P)
+    one = np.array([f.descent(*p) for p in P])
+    assert np.allclose(val, one[:, 0]) and np.allclose(np.cos(hd - one[:, 1]), 1.0)
+
+
+def test_goal_connection_ends_plans_and_can_be_turned_off():
+    sc = _scenario(obstacles=[{"type": "box", "center": [5, 5], "size": [2, 2]}])
+    on = make_planner("cbot").plan(sc.robots[0], sc, seed=0, deadline=10.0)
+    off = make_planner("cbot", connect_dist=0.0).plan(sc.robots[0], sc, seed=0, deadline=10.0)
+    assert on and off
+    _check_plan(sc, on)
+    assert on.stats.get("connected") == 1 and on.stats["connects"] >= 1
+    assert "connects" not in off.stats
+
+
+def _blocked_warm():
+    # a robot crosses the warm plan's path: 'b' drives down x = 5 from y = 9 at 1 m/s
+    sc = _scenario(bounds=[0, 0, 10, 10], robots=[{"name": "a", "start": [1, 5, 0], "goal": [9, 5], "size": 0.2}])
+    warm = make_planner("cbot").plan(sc.robots[0], sc, seed=0, deadline=10.0)
+    t_mid = float(np.interp(5.0, warm.xy[:, 0], warm.t))
+    tb = np.linspace(0, 10, 101)
+    yb = 5.0 + (t_mid - tb) * 1.0
+    other = MovingFootprint("b", tb, np.column_stack([np.full_like(tb, 5.0), yb]), "box", 0.2, 0.0, 10.0, 0.1)
+    return sc, warm, ConstraintSet([other])
+
+
+def test_warm_plan_blocked_early_waits_at_the_start():
+    sc, warm, cons = _blocked_warm()
+    assert cons.clearance(warm.xy, warm.t, "box", 0.2).min() <= 0  # the warm plan collides
+    lp = make_planner("cbot").plan(sc.robots[0], sc, cons, seed=1, deadline=10.0, warm=warm)
+    assert lp and lp.stats["warm"].startswith("delayed by")
+    m = len(lp.t) - len(warm.t)
+    assert m > 0 and np.allclose(lp.states[:m + 1], warm.states[0]) and np.array_equal(lp.states[m:], warm.states)
+    _check_plan(sc, lp, cons)
+    off = make_planner("cbot", warm_wait=0.0).plan(sc.robots[0], sc, cons, seed=1, deadline=10.0, warm=warm)
+    assert off and not off.stats["warm"].startswith("delayed")
+    _check_plan(sc, off, cons)

@@ -30,7 +30,10 @@ The tree is rooted at the start state; each iteration works at one node:
    from a random valid node of the tree.
 5. **Goal**: a node counts when braking from it (max deceleration) ends at rest
    inside the goal region, collision-free, and the parked robot stays clear of
-   every constraint afterwards. The returned trajectory ends at rest there.
+   every constraint afterwards; or when a closed-loop approach from it
+   (:func:`stlplan.dynamics.steer_to` along the cost-to-go descent, tried
+   from new nodes within ``connect_dist`` of the goal) passes the same checks.
+   The returned trajectory ends at rest there.
 
 Time is part of the search state (every node has a time on the ``dt`` grid)
 so slowing down and waiting (``v_min = 0``) are possible.
@@ -46,7 +49,7 @@ import numpy as np
 
 from ..constraints import ConstraintSet
 from ..costtogo import CostToGo
-from ..dynamics import rollout_commands
+from ..dynamics import rollout_commands, steer_to
 from ..geometry import World
 from ..guide import SpaceTimeLead
 from ..gp import best_feasible, constrained_ei, fit_many, probability_of_feasibility, single_threaded_blas
@@ -109,6 +112,21 @@ class CBOTParams:
     warm_share : float
         Share of the time budget given to the warm (partial) replan before
         falling back to a plan from the start.
+    connect_dist, connect_gain : float
+        Goal connection: from a new node whose cost-to-go is at most
+        ``connect_dist`` (m) and at least ``connect_gain`` below that of the
+        last node it was tried from, a closed-loop approach
+        (:func:`stlplan.dynamics.steer_to`: turn toward the goal, drive, brake
+        to rest inside the goal region) is rolled out and checked like any
+        goal branch; when it holds, the plan ends with it (RRT's goal bias, as
+        a steering attempt). ``connect_dist = 0`` turns it off.
+    warm_wait : float
+        With a warm plan that violates a constraint, first try the same plan
+        delayed: the robot waits at its start up to this many seconds (in
+        steps of ``warm_wait_step``), the shortest delay that meets every
+        constraint wins. Same path, later arrival; 0 turns it off.
+    warm_wait_step : float
+        Step of the delays tried (s, rounded to whole time steps).
     max_nodes : int
         Tree size at which the search gives up (``failed``).
     field_resolution : float or None
@@ -162,6 +180,10 @@ class CBOTParams:
     max_fails: int = 3
     replan_backoff: float = 3.0
     warm_share: float = 0.5
+    connect_dist: float = 3.0
+    connect_gain: float = 0.3
+    warm_wait: float = 5.0
+    warm_wait_step: float = 0.2
     max_nodes: int = 20000
     field_resolution: float | None = None
     lead: bool = True
@@ -198,6 +220,7 @@ class _Problem:
             raise ValueError(f"cbot plans unicycles; {robot.name} is {robot.dynamics.model}")
         self.robot, self.sc, self.cons, self.P = robot, scenario, constraints, P
         self.lim: Unicycle = robot.dynamics
+        self.horizon = scenario.horizon
         self.world = World(scenario)
         self.dt = scenario.dt
         self.ext = max(1, int(round(P.extend_time / self.dt)))
@@ -315,10 +338,12 @@ class CBOTPlanner(LowLevelPlanner):
 
         ``warm``: a previous plan of this robot (a multi-robot planner's replan
         after adding a constraint). If it still meets every constraint it is
-        returned as it is; otherwise its prefix up to ``replan_backoff``
-        seconds before the first violation is kept and the tree is rooted
-        there (a share ``warm_share`` of the time budget), falling back to a
-        plan from the start.
+        returned as it is; otherwise the same plan started later (waiting at
+        rest at the start, the shortest delay up to ``warm_wait`` seconds that
+        meets every constraint: same path, later arrival); otherwise its
+        prefix up to ``replan_backoff`` seconds before the first violation is
+        kept and the tree is rooted there (a share ``warm_share`` of the time
+        budget), falling back to a plan from the start.
         """
         if not isinstance(deadline, Deadline):
             deadline = Deadline(deadline)
@@ -331,6 +356,13 @@ class CBOTPlanner(LowLevelPlanner):
                     st = dict(warm.stats)
                     st.update({"samples": 0, "expansions": 0, "tree_nodes": 0, "warm": "kept"})
                     return LowLevelPlan(Status.SOLVED, warm.t, warm.states, stats=st)
+                m = self._warm_delay(pb, warm)
+                if m is not None:
+                    st = dict(warm.stats)
+                    st.update({"samples": 0, "expansions": 0, "tree_nodes": 0,
+                               "warm": f"delayed by {m * pb.dt:.1f} s"})
+                    states = np.concatenate([np.repeat(warm.states[:1], m, axis=0), warm.states])
+                    return LowLevelPlan(Status.SOLVED, pb.dt * np.arange(len(states)), states, stats=st)
                 lp = self._plan(robot, scenario, cons, seed, deadline.sub(self.params.warm_share * deadline.remaining()),
                                 prefix=warm.states[:kr + 1], pb=pb)
                 if lp or deadline.expired():
@@ -357,6 +389,29 @@ class CBOTPlanner(LowLevelPlanner):
         kv = int(bad[0]) if len(bad) else len(warm.t) - 1
         back = int(round(self.params.replan_backoff / pb.dt))
         return max(k0, kv - back)
+
+    def _warm_delay(self, pb: "_Problem", warm: LowLevelPlan) -> int | None:
+        """The fewest steps m (multiples of ``warm_wait_step``, up to ``warm_wait``) such that
+        ``warm`` started m steps later (waiting at rest at its start) meets every constraint."""
+        P, dt = self.params, pb.dt
+        step = max(1, int(round(P.warm_wait_step / dt)))
+        L = len(warm.t)
+        top = min(int(math.floor(P.warm_wait / dt + 1e-9)), int(math.floor(pb.horizon / dt + 1e-9)) - L + 1)
+        if top < step or not pb.cons.items or abs(warm.states[0, 3]) > 1e-12 or abs(warm.states[0, 4]) > 1e-12:
+            return None
+        ms = np.arange(step, top + 1, step)
+        S = L + int(ms[-1])
+        # candidate b: m_b copies of the start, the plan, then resting at its goal up to S samples
+        idx = np.clip(np.arange(S)[None, :] - ms[:, None], 0, L - 1)
+        X = warm.states[idx]
+        t = dt * np.arange(S)
+        ok = np.min(pb.con_clear(X, t), axis=1) > pb.con_need()
+        if pb.world.dynamic:
+            ok &= np.min(pb.static_clear(X, t), axis=1) > pb.obs_need
+        for b in np.flatnonzero(ok):
+            if pb.parked_ok(warm.xy[-1], t[L + int(ms[b]) - 1]):
+                return int(ms[b])
+        return None
 
     def _plan(self, robot, scenario, cons, seed, deadline, prefix=None, pb=None) -> LowLevelPlan:
         P: CBOTParams = self.params
@@ -429,11 +484,8 @@ class CBOTPlanner(LowLevelPlanner):
         it = 0
         cur = 0
 
-        def goal_reached(i: int):
-            S = tree.S[i]
-            if np.max(np.abs(pb.stop_point(S) - robot.goal_xy)) > scenario.goal_radius + 0.5 * lim.v_max * dt + 0.2:
-                return None  # braking cannot end inside the goal region: skip the rollout
-            br = pb.brake(S)
+        def branch_ok(i: int, br: np.ndarray):
+            """``br`` (states from node i to rest in the goal region) is collision-free and parks for good."""
             end = br[-1, :2]
             if np.max(np.abs(end - robot.goal_xy)) > scenario.goal_radius - 1e-6:
                 return None
@@ -450,7 +502,34 @@ class CBOTPlanner(LowLevelPlanner):
                 return None
             return br
 
-        if (br := goal_reached(0)) is not None:
+        def goal_reached(i: int):
+            S = tree.S[i]
+            if np.max(np.abs(pb.stop_point(S) - robot.goal_xy)) > scenario.goal_radius + 0.5 * lim.v_max * dt + 0.2:
+                return None  # braking cannot end inside the goal region: skip the rollout
+            return branch_ok(i, pb.brake(S))
+
+        last_try = [math.inf]  # cost-to-go of the node the last connection was tried from
+
+        def connect(i: int):
+            """Steer from node i straight to the goal (:func:`steer_to`) when it is close enough."""
+            if P.connect_dist <= 0:
+                return None
+            S = tree.S[i]
+            D = float(pb.field.value_and_heading(S[None, :2])[0][0])
+            if D > P.connect_dist or D > last_try[0] - P.connect_gain:
+                return None
+            last_try[0] = D
+            stats["connects"] = stats.get("connects", 0) + 1
+            steps = int((2.0 * D / lim.v_max + math.pi / lim.omega_max + 2.0 * lim.v_max / lim.a_max + 2.0) / dt)
+            br = steer_to(S, robot.goal_xy, dt, lim, 0.9 * scenario.goal_radius, steps, guide=pb.field.descent)
+            if br is None:
+                return None
+            br = branch_ok(i, br)
+            if br is not None:
+                stats["connected"] = stats.get("connected", 0) + 1
+            return br
+
+        if (br := goal_reached(0)) is not None or (br := connect(0)) is not None:
             return done(Status.SOLVED, states=np.concatenate([prefix, br[1:]]))
 
         while True:
@@ -547,6 +626,8 @@ class CBOTPlanner(LowLevelPlanner):
             new = tree.add(seg[-1].copy(), kc + ext, cur, seg.copy())
             stats["expansions"] += 1
             br = goal_reached(new)
+            if br is None:
+                br = connect(new)
             if br is not None:
                 path = tree.path_states(new)
                 return done(Status.SOLVED, states=np.concatenate([prefix[:kroot], path, br[1:]]))
