@@ -130,6 +130,19 @@ def test_kcbs_stats_and_conflicts_resolved():
     assert res.stats["ct_nodes"] >= 2 and res.stats["conflicts"] >= 1
 
 
+def test_crossing_resolved_by_a_delay_and_head_on_swap_by_a_replan():
+    # crossing paths: the constrained robot keeps its path and leaves later (cBOT's warm_wait)
+    sc = _cross()
+    res = make_planner("stlcbot").solve(sc, seed=0, time_limit=20.0)
+    assert verify(sc, res).success and res.stats.get("delays", 0) >= 1
+    off = make_planner("stlcbot", low_level_params={"warm_wait": 0.0}).solve(sc, seed=0, time_limit=20.0)
+    assert verify(sc, off).success and "delays" not in off.stats
+    # head-on: waiting only postpones the meeting; K-CBS takes the replan with fewer conflicts instead
+    sc = _swap()
+    res = make_planner("stlcbot").solve(sc, seed=0, time_limit=20.0)
+    assert verify(sc, res).success and res.stats.get("delays_rejected", 0) >= 1
+
+
 # --------------------------------------------------------------------------- with the test double
 @pytest.mark.parametrize("name", ["stlcbot", "kcbot"])
 def test_double_crossing_resolved_by_waiting(name):

@@ -120,6 +120,11 @@ class CBOTParams:
         to rest inside the goal region) is rolled out and checked like any
         goal branch; when it holds, the plan ends with it (RRT's goal bias, as
         a steering attempt). ``connect_dist = 0`` turns it off.
+    connect_constrained : bool
+        Also connect under time-indexed constraints (other robots). Off: in
+        crowds the direct approach ignores the lead's timing and raced robots
+        into new conflicts (cross-hall, 30 robots: timeouts where the tree
+        alone solved in 12-20 s, bench/RESULTS.md).
     warm_wait : float
         With a warm plan that violates a constraint, first try the same plan
         delayed: the robot waits at its start up to this many seconds (in
@@ -182,6 +187,7 @@ class CBOTParams:
     warm_share: float = 0.5
     connect_dist: float = 3.0
     connect_gain: float = 0.3
+    connect_constrained: bool = False
     warm_wait: float = 5.0
     warm_wait_step: float = 0.2
     max_nodes: int = 20000
@@ -512,7 +518,7 @@ class CBOTPlanner(LowLevelPlanner):
 
         def connect(i: int):
             """Steer from node i straight to the goal (:func:`steer_to`) when it is close enough."""
-            if P.connect_dist <= 0:
+            if P.connect_dist <= 0 or (cons.items and not P.connect_constrained):
                 return None
             S = tree.S[i]
             D = float(pb.field.value_and_heading(S[None, :2])[0][0])

@@ -52,7 +52,12 @@ Splitting (i, j, [t_s, t_e])
     must stay off that spot for good. Robot i (its whole meta-robot, if
     merged) is replanned under *all* constraints of its branch. The second
     child is the same with i and j swapped. A child whose replan fails is
-    dropped.
+    dropped. A single robot's replan starts from its current plan
+    (``warm_replan``); cBOT may answer with that plan delayed (waiting at
+    the start, ``warm_wait``), which K-CBS keeps only when it leaves the
+    robot with fewer conflicts than before; otherwise it also replans the
+    robot without waiting and keeps the plan with fewer conflicts (ties:
+    the earlier arrival), stats ``delays`` / ``delays_rejected``.
 Merging (bound B = ``merge_bound``)
     Each node counts, per robot pair, the conflicts resolved between them
     along its branch. When a pair is about to be split for the (B+1)-th
@@ -196,6 +201,10 @@ class KCBSParams:
     warm_replan : bool
         Replans start from the robot's current plan (the low level keeps its
         part before the new constraint when it can; see ``CBOTPlanner.plan``).
+    delay_check : bool
+        Keep a delayed warm plan (cBOT's ``warm_wait``) only when it leaves
+        the robot with fewer conflicts, else compare it with a replan without
+        waiting (module docstring); off: every delay the low level finds is kept.
     avoid : str
         Conflict avoidance (the soft tie-breaking of ICBS/ECBS's conflict
         avoidance table, for a sampling-based low level): ``"all"`` plans the
@@ -241,6 +250,7 @@ class KCBSParams:
     focal_weight: float = 1.2
     conflict_order: str | None = None
     warm_replan: bool = True
+    delay_check: bool = True
     order_window: float = 1.0
     merge_on_deadlock: bool = True
     yield_span: float | None = None
@@ -458,9 +468,33 @@ class _Search:
                 if lp:
                     return {r: lp}
             lp = self.team.plan(r, cons[r], seed, warm=warm)
+            if lp and P.delay_check and current is not None and str(lp.stats.get("warm", "")).startswith("delayed"):
+                lp = self._delay_or_replan(r, lp, cons[r], seed, warm, current, conflicts or ())
             return {r: lp} if lp else None
         return plan_group(self.team, members, cons, seed=seed, orders=P.group_orders, start_guard=P.start_guard,
                           mode=P.detection, between=P.between, joint_max=P.joint_max)
+
+    def _delay_or_replan(self, r: int, lp, cons, seed: int, warm, current, conflicts):
+        """A delayed warm plan (the low level waited at the start) is kept when it leaves robot r
+        with fewer conflicts than it had in the node; otherwise r is also replanned without
+        waiting and the plan with fewer conflicts wins (ties: the earlier arrival). A delay
+        shifts the whole plan in time, which in a crowd can move r into several other robots."""
+        before = sum(1 for c in conflicts if r in (c.i, c.j))
+        plans = list(current)
+        plans[r] = lp
+        n_wait = len(self._detect(plans, involving={r}))
+        self.stats["delays"] = self.stats.get("delays", 0) + 1
+        if n_wait < before:
+            return lp
+        alt = self.team.plan(r, cons, seed, warm=warm, wait=False)
+        if not alt:
+            return lp
+        plans[r] = alt
+        n_alt = len(self._detect(plans, involving={r}))
+        if (n_alt, alt.arrival) < (n_wait, lp.arrival):
+            self.stats["delays_rejected"] = self.stats.get("delays_rejected", 0) + 1
+            return alt
+        return lp
 
     # ------------------------------------------------------------------ search
     def run(self, name: str, seed: int) -> Result:

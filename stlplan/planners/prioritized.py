@@ -46,6 +46,7 @@ MA-STL ``spec``
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -224,17 +225,20 @@ class Team:
         self.stats = {"low_level_calls": 0, "low_level_failures": 0, "samples": 0, "expansions": 0}
 
     def plan(self, r: int, cons, seed: int, warm: LowLevelPlan | None = None,
-             call_time: float | None = None, soft: bool = False) -> LowLevelPlan:
+             call_time: float | None = None, soft: bool = False, wait: bool = True) -> LowLevelPlan:
         """Plan robot ``r`` under ``cons`` (MovingFootprints) plus its spec constraints.
 
         ``warm``: its current plan, which the low-level planner may reuse;
         ``call_time``: seconds for this call (default: the team's); ``soft``:
         an attempt with extra avoidance constraints that may fail (counted as
-        ``soft_calls`` / ``soft_failures``, not as low-level failures)."""
+        ``soft_calls`` / ``soft_failures``, not as low-level failures);
+        ``wait=False``: a low level that can answer with the warm plan delayed
+        (cBOT's ``warm_wait``) must not."""
         sc = self.scenario
         cs = ConstraintSet(list(self.spec.avoid[r]) + list(cons), list(self.spec.reach[r]))
         budget = self.call_time if call_time is None else min(call_time, self.call_time)
-        lp = self.low.plan(sc.robots[r], sc, cs, seed=seed, deadline=self.deadline.sub(budget), warm=warm)
+        low = self.low if wait else self._no_wait()
+        lp = low.plan(sc.robots[r], sc, cs, seed=seed, deadline=self.deadline.sub(budget), warm=warm)
         st = self.stats
         calls, failures = ("soft_calls", "soft_failures") if soft else ("low_level_calls", "low_level_failures")
         st[calls] = st.get(calls, 0) + 1
@@ -248,6 +252,13 @@ class Team:
         if not lp:
             st[failures] = st.get(failures, 0) + 1
         return lp
+
+    def _no_wait(self) -> LowLevelPlanner:
+        if not hasattr(self, "_low_no_wait"):
+            P = self.low.params
+            has = P is not None and "warm_wait" in {f.name for f in dataclasses.fields(P)}
+            self._low_no_wait = type(self.low)(dataclasses.replace(P, warm_wait=0.0)) if has else self.low
+        return self._low_no_wait
 
     def result(self, name: str, plans, status=Status.SOLVED, message: str = "", stats: dict | None = None) -> Result:
         sc = self.scenario
