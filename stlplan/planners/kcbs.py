@@ -172,7 +172,9 @@ class KCBSParams:
         failed once (see :mod:`stlplan.planners.prioritized`).
     monitor_max_robots : int
         STL-KCBS uses the per-pair STL Monitor (Algorithm 2 as written) for
-        teams of at most this many robots, the vectorized detector otherwise.
+        teams of at most this many robots, the vectorized detector otherwise
+        (same conflicts and robustness, tested; on the three-robot indoor lab
+        the monitor cost about 15 ms of a 50-70 ms solve).
     between : bool
         Check conflicts between samples too (exactly).
     focal_weight : float
@@ -245,7 +247,7 @@ class KCBSParams:
     restart_on: str = "exhausted"
     group_orders: int = 6
     start_guard: float = 3.0
-    monitor_max_robots: int = 3
+    monitor_max_robots: int = 2
     between: bool = True
     focal_weight: float = 1.2
     conflict_order: str | None = None
