@@ -135,12 +135,23 @@ def test_crossing_resolved_by_a_delay_and_head_on_swap_by_a_replan():
     sc = _cross()
     res = make_planner("stlcbot").solve(sc, seed=0, time_limit=20.0)
     assert verify(sc, res).success and res.stats.get("delays", 0) >= 1
-    off = make_planner("stlcbot", low_level_params={"warm_wait": 0.0}).solve(sc, seed=0, time_limit=20.0)
-    assert verify(sc, off).success and "delays" not in off.stats
-    # head-on: waiting only postpones the meeting; K-CBS takes the replan with fewer conflicts instead
+    for kw in ({"low_level_params": {"warm_wait": 0.0}}, {"small_team": 1}):  # off, or a "large" team
+        off = make_planner("stlcbot", **kw).solve(sc, seed=0, time_limit=20.0)
+        assert verify(sc, off).success and "delays" not in off.stats
+    # head-on: waiting only postpones the meeting; with delay_check K-CBS replans without waiting
     sc = _swap()
-    res = make_planner("stlcbot").solve(sc, seed=0, time_limit=20.0)
+    res = make_planner("stlcbot", delay_check=True).solve(sc, seed=0, time_limit=20.0)
     assert verify(sc, res).success and res.stats.get("delays_rejected", 0) >= 1
+
+
+def test_large_teams_turn_cbot_extras_off_unless_asked():
+    from stlplan.planners.prioritized import low_level_for
+
+    assert low_level_for("cbot", {}, 3, 4).params.warm_wait > 0
+    big = low_level_for("cbot", {}, 5, 4).params
+    assert big.warm_wait == 0 and big.connect_dist == 0
+    assert low_level_for("cbot", {"connect_dist": 2.0}, 50, 4).params.connect_dist == 2.0
+    assert low_level_for("rrt", {}, 50, 4).name == "rrt"
 
 
 # --------------------------------------------------------------------------- with the test double

@@ -53,11 +53,11 @@ Splitting (i, j, [t_s, t_e])
     merged) is replanned under *all* constraints of its branch. The second
     child is the same with i and j swapped. A child whose replan fails is
     dropped. A single robot's replan starts from its current plan
-    (``warm_replan``); cBOT may answer with that plan delayed (waiting at
-    the start, ``warm_wait``), which K-CBS keeps only when it leaves the
-    robot with fewer conflicts than before; otherwise it also replans the
-    robot without waiting and keeps the plan with fewer conflicts (ties:
-    the earlier arrival), stats ``delays`` / ``delays_rejected``.
+    (``warm_replan``); in teams of at most ``small_team`` robots cBOT may
+    answer with that plan delayed (waiting at the start, ``warm_wait``),
+    kept as it is (with ``delay_check`` only when it leaves the robot
+    without any conflict, else the robot is replanned without waiting);
+    stats ``delays`` / ``delays_rejected``.
 Merging (bound B = ``merge_bound``)
     Each node counts, per robot pair, the conflicts resolved between them
     along its branch. When a pair is about to be split for the (B+1)-th
@@ -128,7 +128,8 @@ from .base import Deadline, LowLevelPlan, Planner, make_planner, register
 from ..constraints import ConstraintSet
 from .cbot import CBOTPlanner
 from .cbot_group import plan_joint
-from .prioritized import Team, derive_seed, plan_in_order, priority_order, reach_ok, trajectory_constraint
+from .prioritized import (Team, derive_seed, low_level_for, plan_in_order, priority_order, reach_ok,
+                          trajectory_constraint)
 
 __all__ = ["KCBSParams", "KCBSPlanner", "plan_group", "conflict_constraint", "STLcBOT", "KcBOT", "STLRRT", "KRRT"]
 
@@ -205,8 +206,13 @@ class KCBSParams:
         part before the new constraint when it can; see ``CBOTPlanner.plan``).
     delay_check : bool
         Keep a delayed warm plan (cBOT's ``warm_wait``) only when it leaves
-        the robot with fewer conflicts, else compare it with a replan without
-        waiting (module docstring); off: every delay the low level finds is kept.
+        the robot without conflicts, else replan without waiting (module
+        docstring); off (default): every delay the low level finds is kept
+        (on the indoor lab: 40 ms and 11.0 m off, 61 ms and 11.4 m on).
+    small_team : int
+        Teams of more than this many robots plan with cBOT's goal connection
+        and waiting replans off
+        (:func:`stlplan.planners.prioritized.low_level_for`).
     avoid : str
         Conflict avoidance (the soft tie-breaking of ICBS/ECBS's conflict
         avoidance table, for a sampling-based low level): ``"all"`` plans the
@@ -252,7 +258,8 @@ class KCBSParams:
     focal_weight: float = 1.2
     conflict_order: str | None = None
     warm_replan: bool = True
-    delay_check: bool = True
+    delay_check: bool = False
+    small_team: int = 4
     order_window: float = 1.0
     merge_on_deadlock: bool = True
     yield_span: float | None = None
@@ -405,7 +412,7 @@ class KCBSPlanner(Planner):
 
     def _solve(self, scenario: Scenario, *, seed: int, deadline: Deadline) -> Result:
         P: KCBSParams = self.params
-        low = make_planner(P.low_level, **P.low_level_params)
+        low = low_level_for(P.low_level, P.low_level_params, len(scenario.robots), P.small_team)
         search = _Search(P, Team(scenario, low, deadline, P.low_level_time))
         return search.run(self.name, seed)
 
@@ -470,33 +477,28 @@ class _Search:
                 if lp:
                     return {r: lp}
             lp = self.team.plan(r, cons[r], seed, warm=warm)
-            if lp and P.delay_check and current is not None and str(lp.stats.get("warm", "")).startswith("delayed"):
-                lp = self._delay_or_replan(r, lp, cons[r], seed, warm, current, conflicts or ())
+            if lp and str(lp.stats.get("warm", "")).startswith("delayed"):
+                self.stats["delays"] = self.stats.get("delays", 0) + 1
+                if P.delay_check and current is not None:
+                    lp = self._delay_or_replan(r, lp, cons[r], seed, warm, current)
             return {r: lp} if lp else None
         return plan_group(self.team, members, cons, seed=seed, orders=P.group_orders, start_guard=P.start_guard,
                           mode=P.detection, between=P.between, joint_max=P.joint_max)
 
-    def _delay_or_replan(self, r: int, lp, cons, seed: int, warm, current, conflicts):
+    def _delay_or_replan(self, r: int, lp, cons, seed: int, warm, current):
         """A delayed warm plan (the low level waited at the start) is kept when it leaves robot r
-        with fewer conflicts than it had in the node; otherwise r is also replanned without
-        waiting and the plan with fewer conflicts wins (ties: the earlier arrival). A delay
-        shifts the whole plan in time, which in a crowd can move r into several other robots."""
-        before = sum(1 for c in conflicts if r in (c.i, c.j))
+        without any conflict; otherwise r is replanned without waiting (the delay stays the
+        fallback when that replan fails). A delay shifts the whole plan in time: in a crowd it
+        moves r into other robots, and keeping such delays made 30-robot halls time out."""
         plans = list(current)
         plans[r] = lp
-        n_wait = len(self._detect(plans, involving={r}))
-        self.stats["delays"] = self.stats.get("delays", 0) + 1
-        if n_wait < before:
+        if not self._detect(plans, involving={r}):
             return lp
         alt = self.team.plan(r, cons, seed, warm=warm, wait=False)
         if not alt:
             return lp
-        plans[r] = alt
-        n_alt = len(self._detect(plans, involving={r}))
-        if (n_alt, alt.arrival) < (n_wait, lp.arrival):
-            self.stats["delays_rejected"] = self.stats.get("delays_rejected", 0) + 1
-            return alt
-        return lp
+        self.stats["delays_rejected"] = self.stats.get("delays_rejected", 0) + 1
+        return alt
 
     # ------------------------------------------------------------------ search
     def run(self, name: str, seed: int) -> Result:

@@ -61,7 +61,7 @@ from ..stl.formula import And, Always, Eventually, Formula, Not, Predicate
 from .base import Deadline, LowLevelPlan, LowLevelPlanner, Planner, make_planner, register
 
 __all__ = ["PPParams", "PrioritizedPlanner", "Team", "SpecConstraints", "spec_constraints", "plan_in_order",
-           "trajectory_constraint", "start_guard_constraint", "derive_seed", "priority_order"]
+           "trajectory_constraint", "start_guard_constraint", "derive_seed", "priority_order", "low_level_for"]
 
 
 # --------------------------------------------------------------------------- seeds
@@ -321,6 +321,28 @@ def plan_in_order(team: Team, order, base_cons, *, seed: int, guarded=frozenset(
     return plans, None
 
 
+#: cBOT parameters switched off for teams larger than ``small_team`` (unless set explicitly).
+LARGE_TEAM_LOW_LEVEL = {"connect_dist": 0.0, "warm_wait": 0.0}
+
+
+def low_level_for(name: str, params: dict, n_robots: int, small_team: int) -> LowLevelPlanner:
+    """The low-level planner of a multi-robot solve.
+
+    For teams of more than ``small_team`` robots cBOT's goal connection and
+    waiting replans are off (``LARGE_TEAM_LOW_LEVEL``) unless ``params`` sets
+    them: on the indoor lab (3 robots) they cut STLcBOT from ~120 ms and
+    12.5 m to ~40 ms and 11.0 m, while in 30-robot cross-halls they turned
+    13-20 s solves into timeouts (bench/RESULTS.md).
+    """
+    low = make_planner(name, **params)
+    if n_robots > small_team and low.params is not None:
+        known = {f.name for f in dataclasses.fields(low.params)}
+        off = {k: v for k, v in LARGE_TEAM_LOW_LEVEL.items() if k in known and k not in params}
+        if off:
+            low = make_planner(name, **{**params, **off})
+    return low
+
+
 # --------------------------------------------------------------------------- PP
 @dataclass(frozen=True)
 class PPParams:
@@ -344,6 +366,9 @@ class PPParams:
         With a time limit under this many seconds the first order uses
         straight-line distances instead of the shortest-path lower bound
         (whose visibility graph alone may cost more than such a limit).
+    small_team : int
+        Teams of more than this many robots plan with cBOT's goal connection
+        and waiting replans off (:func:`low_level_for`).
     """
 
     low_level: str = "cbot"
@@ -352,6 +377,7 @@ class PPParams:
     max_restarts: int = 100
     start_guard: float = 3.0
     quick_order_below: float = 2.0
+    small_team: int = 4
 
 
 class PrioritizedPlanner(Planner):
@@ -361,7 +387,8 @@ class PrioritizedPlanner(Planner):
 
     def _solve(self, scenario: Scenario, *, seed: int, deadline: Deadline) -> Result:
         P: PPParams = self.params
-        team = Team(scenario, make_planner(P.low_level, **P.low_level_params), deadline, P.low_level_time)
+        low = low_level_for(P.low_level, P.low_level_params, len(scenario.robots), P.small_team)
+        team = Team(scenario, low, deadline, P.low_level_time)
         N = len(scenario.robots)
         rng = np.random.default_rng(derive_seed(seed, 0x5050))
         order = priority_order(scenario, quick=deadline.remaining() < P.quick_order_below)
