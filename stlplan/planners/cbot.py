@@ -121,10 +121,9 @@ class CBOTParams:
         goal branch; when it holds, the plan ends with it (RRT's goal bias, as
         a steering attempt). ``connect_dist = 0`` turns it off.
     connect_constrained : bool
-        Also connect under time-indexed constraints (other robots). Off: in
-        crowds the direct approach ignores the lead's timing and raced robots
-        into new conflicts (cross-hall, 30 robots: timeouts where the tree
-        alone solved in 12-20 s, bench/RESULTS.md).
+        Also connect under time-indexed constraints (other robots). Off: with
+        it on, K-CBS timed out on 30-robot cross-halls that it solved in
+        12-20 s without the connection (bench/RESULTS.md).
     warm_wait : float
         With a warm plan that violates a constraint, first try the same plan
         delayed: the robot waits at its start up to this many seconds (in
@@ -405,6 +404,8 @@ class CBOTPlanner(LowLevelPlanner):
         top = min(int(math.floor(P.warm_wait / dt + 1e-9)), int(math.floor(pb.horizon / dt + 1e-9)) - L + 1)
         if top < step or not pb.cons.items or abs(warm.states[0, 3]) > 1e-12 or abs(warm.states[0, 4]) > 1e-12:
             return None
+        if pb.cons.reach:  # a reach-by deadline may not survive the delay: replan instead
+            return None
         ms = np.arange(step, top + 1, step)
         S = L + int(ms[-1])
         # candidate b: m_b copies of the start, the plan, then resting at its goal up to S samples
@@ -517,7 +518,7 @@ class CBOTPlanner(LowLevelPlanner):
         last_try = [math.inf]  # cost-to-go of the node the last connection was tried from
 
         def connect(i: int):
-            """Steer from node i straight to the goal (:func:`steer_to`) when it is close enough."""
+            """Steer from node i to the goal along the field (:func:`steer_to`) when it is close enough."""
             if P.connect_dist <= 0 or (cons.items and not P.connect_constrained):
                 return None
             S = tree.S[i]
