@@ -225,7 +225,6 @@ class _Problem:
             raise ValueError(f"cbot plans unicycles; {robot.name} is {robot.dynamics.model}")
         self.robot, self.sc, self.cons, self.P = robot, scenario, constraints, P
         self.lim: Unicycle = robot.dynamics
-        self.horizon = scenario.horizon
         self.world = World(scenario)
         self.dt = scenario.dt
         self.ext = max(1, int(round(P.extend_time / self.dt)))
@@ -360,11 +359,12 @@ class CBOTPlanner(LowLevelPlanner):
                 if kr is None:
                     st = dict(warm.stats)
                     st.update({"samples": 0, "expansions": 0, "tree_nodes": 0, "warm": "kept"})
+                    st.pop("delay_s", None)  # kept as it is now (it may have been a delayed plan before)
                     return LowLevelPlan(Status.SOLVED, warm.t, warm.states, stats=st)
                 m = self._warm_delay(pb, warm)
                 if m is not None:
                     st = dict(warm.stats)
-                    st.update({"samples": 0, "expansions": 0, "tree_nodes": 0,
+                    st.update({"samples": 0, "expansions": 0, "tree_nodes": 0, "delay_s": m * pb.dt,
                                "warm": f"delayed by {m * pb.dt:.1f} s"})
                     states = np.concatenate([np.repeat(warm.states[:1], m, axis=0), warm.states])
                     return LowLevelPlan(Status.SOLVED, pb.dt * np.arange(len(states)), states, stats=st)
@@ -401,7 +401,7 @@ class CBOTPlanner(LowLevelPlanner):
         P, dt = self.params, pb.dt
         step = max(1, int(round(P.warm_wait_step / dt)))
         L = len(warm.t)
-        top = min(int(math.floor(P.warm_wait / dt + 1e-9)), int(math.floor(pb.horizon / dt + 1e-9)) - L + 1)
+        top = min(int(math.floor(P.warm_wait / dt + 1e-9)), int(math.floor(pb.sc.horizon / dt + 1e-9)) - L + 1)
         if top < step or not pb.cons.items or abs(warm.states[0, 3]) > 1e-12 or abs(warm.states[0, 4]) > 1e-12:
             return None
         if pb.cons.reach:  # a reach-by deadline may not survive the delay: replan instead
@@ -522,7 +522,7 @@ class CBOTPlanner(LowLevelPlanner):
             if P.connect_dist <= 0 or (cons.items and not P.connect_constrained):
                 return None
             S = tree.S[i]
-            D = float(pb.field.value_and_heading(S[None, :2])[0][0])
+            D = pb.field.descent(float(S[0]), float(S[1]))[0]
             if D > P.connect_dist or D > last_try[0] - P.connect_gain:
                 return None
             last_try[0] = D

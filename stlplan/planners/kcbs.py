@@ -477,7 +477,7 @@ class _Search:
                 if lp:
                     return {r: lp}
             lp = self.team.plan(r, cons[r], seed, warm=warm)
-            if lp and str(lp.stats.get("warm", "")).startswith("delayed"):
+            if lp and lp.stats.get("delay_s"):  # the low level kept the warm plan, started later
                 self.stats["delays"] = self.stats.get("delays", 0) + 1
                 if P.delay_check and current is not None:
                     lp = self._delay_or_replan(r, lp, cons[r], seed, warm, current)

@@ -223,6 +223,7 @@ class Team:
         self.scenario, self.low, self.deadline, self.call_time = scenario, low, deadline, call_time
         self.spec = spec_constraints(scenario)
         self.stats = {"low_level_calls": 0, "low_level_failures": 0, "samples": 0, "expansions": 0}
+        self._low_no_wait = None  # the low level without waiting replans, built when first asked for
 
     def plan(self, r: int, cons, seed: int, warm: LowLevelPlan | None = None,
              call_time: float | None = None, soft: bool = False, wait: bool = True) -> LowLevelPlan:
@@ -254,10 +255,8 @@ class Team:
         return lp
 
     def _no_wait(self) -> LowLevelPlanner:
-        if not hasattr(self, "_low_no_wait"):
-            P = self.low.params
-            has = P is not None and "warm_wait" in {f.name for f in dataclasses.fields(P)}
-            self._low_no_wait = type(self.low)(dataclasses.replace(P, warm_wait=0.0)) if has else self.low
+        if self._low_no_wait is None:
+            self._low_no_wait = with_params_off(self.low, {"warm_wait": 0.0})
         return self._low_no_wait
 
     def result(self, name: str, plans, status=Status.SOLVED, message: str = "", stats: dict | None = None) -> Result:
@@ -335,12 +334,18 @@ def low_level_for(name: str, params: dict, n_robots: int, small_team: int) -> Lo
     13-20 s solves into timeouts (bench/RESULTS.md).
     """
     low = make_planner(name, **params)
-    if n_robots > small_team and low.params is not None:
-        known = {f.name for f in dataclasses.fields(low.params)}
-        off = {k: v for k, v in LARGE_TEAM_LOW_LEVEL.items() if k in known and k not in params}
-        if off:
-            low = make_planner(name, **{**params, **off})
+    if n_robots > small_team:
+        low = with_params_off(low, {k: v for k, v in LARGE_TEAM_LOW_LEVEL.items() if k not in params})
     return low
+
+
+def with_params_off(low: LowLevelPlanner, values: dict) -> LowLevelPlanner:
+    """``low`` with those of ``values`` that its parameters have set (a new planner), else ``low``."""
+    if low.params is None:
+        return low
+    known = {f.name for f in dataclasses.fields(low.params)}
+    change = {k: v for k, v in values.items() if k in known}
+    return type(low)(dataclasses.replace(low.params, **change)) if change else low
 
 
 # --------------------------------------------------------------------------- PP
