@@ -17,9 +17,12 @@ import math
 
 import numpy as np
 
-from .scenario import SingleIntegrator, Unicycle
+import dataclasses
 
-__all__ = ["rk4_step", "rollout_commands", "accel_toward", "rollout_single_integrator", "steer_to", "STATE_DIM"]
+from .scenario import Robot, SingleIntegrator, Unicycle
+
+__all__ = ["rk4_step", "rollout_commands", "accel_toward", "rollout_single_integrator", "steer_to", "unicycle_stand_in",
+           "STATE_DIM"]
 
 STATE_DIM = 5
 
@@ -243,3 +246,23 @@ def rollout_single_integrator(P0: np.ndarray, vel: np.ndarray, steps: int, h: fl
     P0 = np.broadcast_to(np.asarray(P0, float).reshape(-1, 2), vel.shape)
     k = np.arange(steps + 1)[None, :, None] * h
     return P0[:, None, :] + vel[:, None, :] * k
+
+
+def unicycle_stand_in(robot: Robot, dt: float) -> Robot:
+    """The robot a unicycle planner (cBOT, the RRTs) plans: itself, or for a single integrator an agile unicycle.
+
+    A single integrator (``||p'|| <= v_max``) can follow every path of a
+    unicycle whose speed stays in ``[0, v_max]`` (2-norm, so an inf-norm limit
+    holds too), whatever its heading and accelerations; the stand-in gets
+    limits that let it reach full speed or stop in two steps of ``dt`` and turn
+    half a circle in four, so that it loses little against the integrator
+    (only the inf-norm's diagonal speed-up of up to sqrt 2). Its plan is
+    written as a ``single_integrator`` trajectory (positions).
+    """
+    dyn = robot.dynamics
+    if isinstance(dyn, Unicycle):
+        return robot
+    omega = math.pi / (4.0 * dt)
+    agile = Unicycle(v_min=0.0, v_max=dyn.v_max, a_max=dyn.v_max / (2.0 * dt), omega_max=omega,
+                     alpha_max=omega / (2.0 * dt))
+    return dataclasses.replace(robot, dynamics=agile)

@@ -23,6 +23,7 @@ from .scenario import BoxObstacle, CircleObstacle, PolygonObstacle, Scenario
 __all__ = [
     "World",
     "pair_clearance",
+    "path_speed",
     "box_signed_dist",
     "circle_signed_dist",
     "segments_signed_dist",
@@ -102,6 +103,17 @@ def pair_clearance(P, Q, shape_i: str, s_i: float, shape_j: str, s_j: float) -> 
 
 
 # --------------------------------------------------------------------------- world
+def path_speed(t, xy) -> float:
+    """Fastest speed (2-norm) of a piecewise-linear path through positions ``xy`` at times ``t``."""
+    t, xy = np.asarray(t, float), np.asarray(xy, float).reshape(-1, 2)
+    if len(t) < 2:
+        return 0.0
+    dt = np.diff(t)
+    d = np.hypot(*np.diff(xy, axis=0).T)
+    ok = dt > 0
+    return float(np.max(d[ok] / dt[ok])) if np.any(ok) else 0.0
+
+
 class World:
     """Obstacle arrays of a scenario, packed for vectorized clearance queries.
 
@@ -139,6 +151,8 @@ class World:
             self.poly_lo = np.array([p.vertices().min(axis=0) for p in polys])
             self.poly_hi = np.array([p.vertices().max(axis=0) for p in polys])
         self.dynamic = scenario.dynamic_obstacles
+        # fastest moving obstacle (m/s): between two samples it moves at most this times dt
+        self.dynamic_speed = max((path_speed(ob.times, ob.points) for ob in self.dynamic), default=0.0)
 
     @property
     def n_static(self) -> int:
@@ -231,14 +245,17 @@ class World:
             out = np.minimum(out, d - size)
         return out
 
-    def clearance(self, P, shape: str, size: float, t=None, *, cap: float | None = None) -> np.ndarray:
+    def clearance(self, P, shape: str, size: float, t=None, *, cap: float | None = None,
+                  dynamic_pad: float = 0.0) -> np.ndarray:
         """Min of bounds, static and (when ``t`` is given) dynamic clearance: (N,).
 
-        ``cap`` as in :meth:`static_clearance` (values above it are clipped).
+        ``cap`` as in :meth:`static_clearance` (values above it are clipped);
+        ``dynamic_pad`` is taken off the dynamic clearance (a between-samples
+        margin for the obstacles' own motion).
         """
         c = np.minimum(self.bounds_clearance(P, shape, size), self.static_clearance(P, shape, size, cap=cap))
         if t is not None and self.dynamic:
-            c = np.minimum(c, self.dynamic_clearance(P, t, shape, size))
+            c = np.minimum(c, self.dynamic_clearance(P, t, shape, size) - dynamic_pad)
         return c if cap is None else np.minimum(c, cap)
 
 

@@ -66,6 +66,14 @@ class Trajectory:
             return cls(robot, model, t, states[:, 0], states[:, 1], states[:, 2], states[:, 3], states[:, 4])
         return cls(robot, model, t, states[:, 0], states[:, 1])
 
+    @classmethod
+    def for_robot(cls, robot, t: np.ndarray, states: np.ndarray) -> "Trajectory":
+        """A planned robot's trajectory in its own model: unicycle states, or a single
+        integrator's positions (planned by a unicycle stand-in, :func:`stlplan.dynamics.unicycle_stand_in`)."""
+        model = robot.dynamics.model
+        states = np.asarray(states, dtype=float)
+        return cls.from_states(robot.name, t, states[:, :2] if model != "unicycle" else states, model)
+
     @property
     def xy(self) -> np.ndarray:
         return np.stack([self.x, self.y], axis=1)

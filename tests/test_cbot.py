@@ -185,3 +185,43 @@ def test_warm_plan_blocked_early_waits_at_the_start():
     off = make_planner("cbot", warm_wait=0.0).plan(sc.robots[0], sc, cons, seed=1, deadline=10.0, warm=warm)
     assert off and not off.stats["warm"].startswith("delayed")
     _check_plan(sc, off, cons)
+
+
+@pytest.mark.parametrize("planner", ["cbot", "rrt"])
+def test_parked_robot_is_not_run_over_between_waypoints(planner):
+    """A moving obstacle whose only waypoints lie before and after the goal sweeps over the goal:
+    the robot must not park in its way (the spot is checked between the obstacle's waypoints,
+    with the obstacle's own speed as a between-samples margin)."""
+    from stlplan.result import Result, Trajectory
+    from stlplan.verify import verify
+
+    sc = _scenario(robots=[{"name": "a", "start": [1.0, 5.0, 0.0], "goal": [3.0, 5.0], "size": 0.2}],
+                   dynamic_obstacles=[{"type": "circle", "radius": 0.2,
+                                       "waypoints": [[3.0, [3.0, 1.0]], [9.0, [3.0, 9.0]]]}])
+    lp = make_planner(planner).plan(sc.robots[0], sc, seed=1, deadline=10.0)
+    assert lp, lp.message
+    rep = verify(sc, Result(sc.name, planner, Status.SOLVED, [Trajectory.from_states("a", lp.t, lp.states)]))
+    assert rep.success, rep.problems
+    assert lp.t[-1] > 5.5  # it cannot rest at the goal before the obstacle has passed (at t = 6 s)
+
+
+@pytest.mark.parametrize("planner", ["cbot", "rrt", "stlcbot", "pprrt"])
+@pytest.mark.parametrize("norm", ["2", "inf"])
+def test_single_integrator_robots_are_planned_and_verified(planner, norm):
+    """Single-integrator robots are planned through their agile unicycle stand-in and written as
+    single-integrator trajectories that the verifier accepts (speed within v_max in their norm)."""
+    from stlplan.dynamics import unicycle_stand_in
+    from stlplan.verify import verify
+
+    si = {"model": "single_integrator", "v_max": 0.8, "norm": norm}
+    robots = [{"name": "a", "start": [1.0, 5.0], "goal": [8.0, 5.0], "dynamics": si}]
+    if planner in ("stlcbot", "pprrt"):
+        robots.append({"name": "b", "start": [8.0, 5.0], "goal": [1.0, 5.0], "dynamics": si})
+    sc = _scenario(robots=robots, obstacles=[{"type": "box", "center": [4.5, 7.5], "size": [1.0, 4.0]}])
+    stand_in = unicycle_stand_in(sc.robots[0], sc.dt)
+    assert stand_in.dynamics.model == "unicycle" and stand_in.dynamics.v_max == 0.8
+    res = make_planner(planner).solve(sc, seed=0, time_limit=20.0)
+    assert res.status == Status.SOLVED, res.message
+    assert all(tr.model == "single_integrator" and tr.theta is None for tr in res.trajectories)
+    rep = verify(sc, res)
+    assert rep.success, rep.problems

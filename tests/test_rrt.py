@@ -179,10 +179,12 @@ def test_constraint_window_is_respected_inside_a_segment():
     assert pb.segments_ok(np.array([[4.5, 5.0]]), np.array([[5.5, 5.0]]), np.array([1.0]), np.array([2.0]))[0]
 
 
-def test_single_integrator_is_refused():
+def test_single_integrator_is_planned_by_its_stand_in():
     sc = _scenario(robot={"name": "r0", "start": [1, 5], "goal": [9, 5], "dynamics": {"model": "single_integrator"}})
-    lp = make_planner("rrt").plan(sc.robots[0], sc, seed=0, deadline=1.0)
-    assert lp.status == Status.INVALID_INPUT
+    lp = make_planner("rrt").plan(sc.robots[0], sc, seed=0, deadline=5.0)
+    assert lp, lp.message
+    step = np.hypot(*np.diff(lp.xy, axis=0).T) / np.diff(lp.t)
+    assert step.max() <= 1.0 + 1e-9  # the integrator's v_max (default 1)
 
 
 def test_params_are_validated():
@@ -197,3 +199,16 @@ def test_import_is_quiet_and_lazy():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0
     assert out.stdout == "False\n" and out.stderr == ""
+
+
+def test_rest_check_with_a_horizon_off_the_time_grid():
+    """With a moving obstacle the goal rest is checked up to the horizon; a horizon that is not a
+    multiple of dt must not make every goal state invalid (it did: the last grid step passed it)."""
+    from stlplan.scenario import scenario_from_dict
+
+    doc = {"format": "stlplan.scenario/1", "name": "h", "bounds": [0, 0, 6, 6], "dt": 0.1, "horizon": 30.05,
+           "robots": [{"name": "a", "start": [1, 1, 0], "goal": [4, 1]}], "goal_radius": 0.3,
+           "dynamic_obstacles": [{"type": "circle", "radius": 0.2, "waypoints": [[0.0, [5, 5]], [3.0, [4, 5]]]}]}
+    sc = scenario_from_dict(doc)
+    lp = make_planner("rrt").plan(sc.robots[0], sc, seed=0, deadline=10.0)
+    assert lp, lp.message

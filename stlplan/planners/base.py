@@ -142,7 +142,10 @@ class LowLevelPlanner(Planner):
     """A single-robot planner usable under time-indexed constraints.
 
     On a multi-robot scenario, :meth:`solve` plans each robot alone, ignoring
-    the others (the result's message says so), dividing the time limit.
+    the others (the result's message says so), dividing the time limit; the
+    parts of the scenario's ``spec`` that the multi-robot planners enforce
+    (:func:`stlplan.planners.prioritized.spec_constraints`) are enforced here
+    too, the rest reported as monitored only.
     """
 
     def plan(self, robot: Robot, scenario: Scenario, constraints: ConstraintSet | None = None, *,
@@ -153,11 +156,17 @@ class LowLevelPlanner(Planner):
         raise NotImplementedError
 
     def _solve(self, scenario: Scenario, *, seed: int, deadline: Deadline) -> Result:
+        from .prioritized import reach_ok, spec_constraints  # (prioritized builds on this module)
+
+        spec = spec_constraints(scenario)
         trajs, stats = [], {}
         n = len(scenario.robots)
         for i, r in enumerate(scenario.robots):
             share = deadline.sub(deadline.remaining() / (n - i))
-            lp = self.plan(r, scenario, ConstraintSet(), seed=seed + 7919 * i, deadline=share)
+            cs = ConstraintSet(list(spec.avoid[i]), list(spec.reach[i]))
+            lp = self.plan(r, scenario, cs, seed=seed + 7919 * i, deadline=share)
+            if lp and spec.reach[i] and not reach_ok(lp, spec.reach[i]):
+                lp = LowLevelPlan(Status.FAILED, stats=lp.stats, message="plan misses a reach-by deadline of the spec")
             for k, v in lp.stats.items():
                 if isinstance(v, (int, float)):
                     stats[k] = stats.get(k, 0) + v
@@ -165,8 +174,9 @@ class LowLevelPlanner(Planner):
                 status = Status.TIMEOUT if deadline.expired() or lp.status == Status.TIMEOUT else lp.status
                 return Result(scenario.name, self.name, status, message=f"{r.name}: {lp.message or lp.status.value}",
                               stats=stats)
-            trajs.append(Trajectory.from_states(r.name, lp.t, lp.states))
-        msg = "each robot planned alone, ignoring the other robots" if n > 1 else ""
+            trajs.append(Trajectory.for_robot(r, lp.t, lp.states))
+        msg = "; ".join(m for m in ("each robot planned alone, ignoring the other robots" if n > 1 else "",
+                                    spec.message()) if m)
         return Result(scenario.name, self.name, Status.SOLVED, trajs, message=msg, stats=stats)
 
 

@@ -49,8 +49,8 @@ import numpy as np
 
 from ..constraints import ConstraintSet
 from ..costtogo import CostToGo
-from ..dynamics import rollout_commands, steer_to
-from ..geometry import World
+from ..dynamics import rollout_commands, steer_to, unicycle_stand_in
+from ..geometry import World, path_speed
 from ..guide import SpaceTimeLead
 from ..gp import best_feasible, constrained_ei, fit_many, probability_of_feasibility, single_threaded_blas
 from ..result import Status
@@ -221,8 +221,7 @@ class _Problem:
     """Everything fixed for one robot's query: geometry, field, limits, constraints."""
 
     def __init__(self, robot: Robot, scenario: Scenario, constraints: ConstraintSet, P: CBOTParams):
-        if not isinstance(robot.dynamics, Unicycle):
-            raise ValueError(f"cbot plans unicycles; {robot.name} is {robot.dynamics.model}")
+        robot = unicycle_stand_in(robot, scenario.dt)
         self.robot, self.sc, self.cons, self.P = robot, scenario, constraints, P
         self.lim: Unicycle = robot.dynamics
         self.world = World(scenario)
@@ -233,6 +232,9 @@ class _Problem:
         # v_max * dt (inf-norm), so half of that is the between-samples margin
         self.step_margin = 0.5 * self.lim.v_max * self.dt
         self.obs_need = scenario.epsilon + P.margin + self.step_margin
+        # ... and a moving obstacle (or another robot) by its own speed times dt
+        self.dyn_pad = 0.5 * self.world.dynamic_speed * self.dt
+        self.v_cons = max((path_speed(c.t, c.xy) for c in constraints.items), default=0.0)
         self.field = CostToGo.for_robot(scenario, robot, margin=P.margin, resolution=P.field_resolution)
         self.half = np.array([self.lim.a_max, self.lim.alpha_max]) * self.ext * self.dt * P.window_scale
         self.cap = 5.0  # clearances above this are all "far": the GPs see them clipped
@@ -244,7 +246,8 @@ class _Problem:
         B, S = X.shape[:2]
         P = X[..., :2].reshape(-1, 2)
         tt = np.broadcast_to(t, (B, S)).reshape(-1) if self.world.dynamic else None
-        return self.world.clearance(P, self.robot.shape, self.robot.size, tt, cap=self.cap).reshape(B, S)
+        return self.world.clearance(P, self.robot.shape, self.robot.size, tt, cap=self.cap,
+                                    dynamic_pad=self.dyn_pad).reshape(B, S)
 
     def con_clear(self, X: np.ndarray, t: np.ndarray) -> np.ndarray | None:
         if not self.cons.items:
@@ -252,9 +255,9 @@ class _Problem:
         return self.cons.clearance_grid(X[..., :2], t, self.robot.shape, self.robot.size, dt=self.dt)
 
     def con_need(self) -> float:
-        # both footprints move between samples: the other robot at most v_max_other * dt;
-        # we do not know its limit here, so use the same bound as ours (planners share limits)
-        return 2.0 * self.step_margin + self.P.margin
+        # both footprints move between samples: this robot by at most v_max dt, the other by
+        # its plan's fastest speed times dt (at least ours, as before plans are known)
+        return self.step_margin + 0.5 * max(self.lim.v_max, self.v_cons) * self.dt + self.P.margin
 
     def objective(self, X: np.ndarray) -> np.ndarray:
         """cBOT's J of rollouts X (B, S, 5) without the smoothness term: cost-to-go of the braking
@@ -287,12 +290,18 @@ class _Problem:
             if c.t_e >= t0:
                 ts.append(c.t[(c.t >= t0) & (c.t <= c.t_e)])
                 ts.append(np.array([max(t0, c.t_s), min(c.t_e, max(t0, c.t[-1])) if math.isfinite(c.t_e) else max(t0, c.t[-1])]))
-        for ob in self.world.dynamic:
-            ts.append(np.asarray(ob.times)[np.asarray(ob.times) >= t0])
+        if self.world.dynamic:
+            # a moving obstacle may sweep over the spot between its waypoints: check every dt
+            # until its last waypoint (it rests there after), with its between-samples margin
+            t_end = max(float(ob.times[-1]) for ob in self.world.dynamic)
+            if t_end > t0:
+                ts.append(np.arange(t0, t_end + self.dt, self.dt))
+                ts.append(np.asarray([float(x) for ob in self.world.dynamic for x in ob.times if x >= t0]))
         t = np.unique(np.concatenate(ts))
         P = np.broadcast_to(p, (len(t), 2))
         if self.world.dynamic:
-            if np.min(self.world.dynamic_clearance(P, t, self.robot.shape, self.robot.size)) <= self.obs_need:
+            c = self.world.dynamic_clearance(P, t, self.robot.shape, self.robot.size) - self.dyn_pad
+            if np.min(c) <= self.obs_need:
                 return False
         if self.cons.items:
             if np.min(self.cons.clearance(P, t, self.robot.shape, self.robot.size)) <= self.con_need():

@@ -261,7 +261,7 @@ class Team:
 
     def result(self, name: str, plans, status=Status.SOLVED, message: str = "", stats: dict | None = None) -> Result:
         sc = self.scenario
-        trajs = [Trajectory.from_states(r.name, plans[k].t, plans[k].states) for k, r in enumerate(sc.robots)] \
+        trajs = [Trajectory.for_robot(r, plans[k].t, plans[k].states) for k, r in enumerate(sc.robots)] \
             if status == Status.SOLVED else []
         msg = "; ".join(m for m in (message, self.spec.message()) if m)
         return Result(sc.name, name, status, trajs, message=msg, stats={**self.stats, **(stats or {})})

@@ -55,8 +55,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..constraints import ConstraintSet
-from ..dynamics import rk4_step, rollout_commands
-from ..geometry import World, pair_clearance
+from ..dynamics import rk4_step, rollout_commands, unicycle_stand_in
+from ..geometry import World, pair_clearance, path_speed
 from ..result import Status
 from ..scenario import Robot, Scenario, Unicycle
 from .base import Deadline, LowLevelPlan, LowLevelPlanner, register
@@ -127,14 +127,6 @@ class RRTParams:
 
 
 # --------------------------------------------------------------------------- shared problem
-def _path_speed(t: np.ndarray, xy: np.ndarray) -> float:
-    """Fastest speed (2-norm) of a piecewise-linear path sampled at times t."""
-    if len(t) < 2:
-        return 0.0
-    dt = np.diff(t)
-    d = np.hypot(*np.diff(xy, axis=0).T)
-    ok = dt > 0
-    return float(np.max(d[ok] / dt[ok])) if np.any(ok) else 0.0
 
 
 def _wrap(a):
@@ -160,9 +152,9 @@ class _Problem:
         speeds = [0.0]
         last = [scenario.horizon]
         for ob in scenario.dynamic_obstacles:  # (checked up to the horizon, like the verifier)
-            speeds.append(_path_speed(np.asarray(ob.times, float), np.asarray(ob.points, float)))
+            speeds.append(path_speed(np.asarray(ob.times, float), np.asarray(ob.points, float)))
         for c in self.cons:
-            speeds.append(_path_speed(np.asarray(c.t, float), np.asarray(c.xy, float)))
+            speeds.append(path_speed(np.asarray(c.t, float), np.asarray(c.xy, float)))
             last.append(float(c.t[-1]))
             if math.isfinite(c.t_s):
                 last.append(float(c.t_s))
@@ -282,7 +274,9 @@ class _Problem:
             return True
         t_from = self.dt * k
         n = max(0, int(math.ceil((self.t_settle - t_from) / self.dt - 1e-9)))
-        t = t_from + self.dt * np.arange(n + 1)
+        # (the grid's last time is clipped to the horizon, past which no segment is valid; the
+        # open-ended check below covers all later times)
+        t = np.minimum(t_from + self.dt * np.arange(n + 1), max(t_from, self.horizon))
         P = np.broadcast_to(p, (len(t), 2))
         if n > 0 and not np.all(self.segments_ok(P[:-1], P[1:], t[:-1], t[1:])):
             return False
@@ -434,9 +428,7 @@ class _RRTBase(LowLevelPlanner):
         P: RRTParams = self.params
         deadline = _as_deadline(deadline, P)
         t_start = time.perf_counter()
-        if not isinstance(robot.dynamics, Unicycle):
-            return LowLevelPlan(Status.INVALID_INPUT, message=f"{self.name} plans unicycles; {robot.name} is "
-                                f"{robot.dynamics.model}", stats={"samples": 0, "tree_nodes": 0, "time_s": 0.0})
+        robot = unicycle_stand_in(robot, scenario.dt)
         pb = _Problem(robot, scenario, constraints or ConstraintSet(), P)
         why = pb.start_check()
         S0 = _start_state(robot)
