@@ -58,7 +58,7 @@ def parse_param(text: str) -> tuple[str, object]:
     key, sep, raw = text.partition("=")
     key = key.strip()
     if not sep or not key or not key.replace("_", "a").isalnum():
-        raise CLIError(f"--param {text!r}: expected key=value (e.g. window_radius=0.3)")
+        raise CLIError(f"--param {text!r}: expected key=value (e.g. window_scale=0.8)")
     try:
         val = json.loads(raw)
     except json.JSONDecodeError:
@@ -377,7 +377,7 @@ exit codes: 0 ok, 1 not solved / not verified, 2 bad input (one line on stderr),
              "A result is written for every outcome (solved, failed, timeout, error).",
              """examples:
   stlplan solve s.json --planner stlcbot -o r.json
-  stlplan solve s.json --planner cbot --seed 3 --time-limit 10 --param window_radius=0.3 -o r.json
+  stlplan solve s.json --planner cbot --seed 3 --time-limit 10 --param window_scale=0.8 -o r.json
   stlplan solve s.json --planner rrt -o r.json --verify
 
 --param values are JSON (0.3, 10, true, null, "text"); anything else is taken as a string.

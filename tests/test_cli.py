@@ -468,3 +468,20 @@ def test_import_is_quiet_and_light():
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
     assert r.stdout == "[]\n" and r.stderr == ""
+
+
+def test_help_examples_name_real_planners_and_parameters(capsys):
+    """Every `stlplan solve` example in the help names a registered planner and parameters it has."""
+    import re
+
+    from stlplan.planners import make_planner
+
+    with pytest.raises(SystemExit):
+        main(["solve", "--help"])
+    text = capsys.readouterr().out
+    examples = [ln for ln in text.splitlines() if ln.strip().startswith("stlplan solve")]
+    assert examples
+    for ln in examples:
+        name = re.search(r"--planner (\S+)", ln).group(1)
+        params = dict(parse_param(p) for p in re.findall(r"--param (\S+)", ln))
+        make_planner(name, **params)  # raises on an unknown planner or parameter

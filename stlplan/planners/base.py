@@ -5,7 +5,7 @@ A planner is registered under a name and built from a parameter dataclass::
     @register("cbot", params=CBOTParams)
     class CBOTPlanner(Planner): ...
 
-    planner = make_planner("cbot", window_radius=0.3)
+    planner = make_planner("cbot", window_scale=0.8)
     result = planner.solve(scenario, seed=0, time_limit=10.0)
 
 ``solve`` is deterministic for a seed and returns on time: ``timeout`` once
