@@ -476,8 +476,7 @@ def test_help_examples_name_real_planners_and_parameters(capsys):
 
     from stlplan.planners import make_planner
 
-    with pytest.raises(SystemExit):
-        main(["solve", "--help"])
+    main(["solve", "--help"])
     text = capsys.readouterr().out
     examples = [ln for ln in text.splitlines() if ln.strip().startswith("stlplan solve")]
     assert examples
