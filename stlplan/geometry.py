@@ -151,8 +151,6 @@ class World:
             self.poly_lo = np.array([p.vertices().min(axis=0) for p in polys])
             self.poly_hi = np.array([p.vertices().max(axis=0) for p in polys])
         self.dynamic = scenario.dynamic_obstacles
-        # fastest moving obstacle (m/s): between two samples it moves at most this times dt
-        self.dynamic_speed = max((path_speed(ob.times, ob.points) for ob in self.dynamic), default=0.0)
 
     @property
     def n_static(self) -> int:
@@ -222,15 +220,21 @@ class World:
             out = D.min(axis=1) - size
         return out if cap is None else np.minimum(out, cap)
 
-    def dynamic_clearance(self, P, t, shape: str, size: float) -> np.ndarray:
-        """Footprint clearance to moving obstacles, positions P (N,2) at times t (N,)."""
+    def dynamic_clearance(self, P, t, shape: str, size: float, step: float = 0.0) -> np.ndarray:
+        """Footprint clearance to moving obstacles, positions P (N,2) at times t (N,).
+
+        ``step`` > 0: samples ``step`` apart stand for the motion between them,
+        so each obstacle's clearance is reduced by half a step of its own
+        fastest speed within ``[t - step, t + step]`` (zero while it rests).
+        """
         P = np.asarray(P, float).reshape(-1, 2)
         out = np.full(len(P), np.inf)
         if not self.dynamic:
             return out
         norm = "inf" if shape == "box" else "2"
+        t = np.broadcast_to(np.asarray(t, float).reshape(-1), (len(P),))
         for ob in self.dynamic:
-            Q = P - ob.position(np.asarray(t, float))
+            Q = P - ob.position(t)
             s = ob.shape
             if isinstance(s, CircleObstacle):
                 d = circle_signed_dist(Q, np.zeros((1, 2)), np.array([s.radius]), norm)[:, 0]
@@ -242,20 +246,25 @@ class World:
                 v = s.vertices()
                 d = segments_signed_dist(Q, v, np.roll(v, -1, axis=0), norm).min(axis=1)
                 d = np.where(shapely.contains_xy(shapely.Polygon(v), Q[:, 0], Q[:, 1]), -d, d)
+            if step > 0 and len(ob.times) > 1:
+                T = np.asarray(ob.times, float)
+                seg = np.hypot(*np.diff(np.asarray(ob.points, float), axis=0).T) / np.maximum(np.diff(T), 1e-300)
+                near = (T[None, :-1] < t[:, None] + step) & (T[None, 1:] > t[:, None] - step)
+                d = d - 0.5 * step * np.max(np.where(near, seg[None, :], 0.0), axis=1)
             out = np.minimum(out, d - size)
         return out
 
     def clearance(self, P, shape: str, size: float, t=None, *, cap: float | None = None,
-                  dynamic_pad: float = 0.0) -> np.ndarray:
+                  step: float = 0.0) -> np.ndarray:
         """Min of bounds, static and (when ``t`` is given) dynamic clearance: (N,).
 
         ``cap`` as in :meth:`static_clearance` (values above it are clipped);
-        ``dynamic_pad`` is taken off the dynamic clearance (a between-samples
-        margin for the obstacles' own motion).
+        ``step`` as in :meth:`dynamic_clearance` (the obstacles' own motion
+        between samples).
         """
         c = np.minimum(self.bounds_clearance(P, shape, size), self.static_clearance(P, shape, size, cap=cap))
         if t is not None and self.dynamic:
-            c = np.minimum(c, self.dynamic_clearance(P, t, shape, size) - dynamic_pad)
+            c = np.minimum(c, self.dynamic_clearance(P, t, shape, size, step))
         return c if cap is None else np.minimum(c, cap)
 
 

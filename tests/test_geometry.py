@@ -386,3 +386,23 @@ def test_lower_bound_equals_unpruned_visibility_graph(shape):
             assert shortest_path_length(sc, S[0], S[1], shape, 0.2) == pytest.approx(ref, abs=1e-9)
             compared += 1
     assert compared >= 25
+
+
+def test_dynamic_clearance_step_margin_is_local_in_time():
+    """With ``step`` the clearance drops by half a step of the obstacle's speed near t, and not at all
+    while it rests (before its first and after its last waypoint)."""
+    from stlplan.scenario import scenario_from_dict
+
+    sc = scenario_from_dict({"format": "stlplan.scenario/1", "name": "d", "bounds": [0, 0, 20, 10],
+                             "robots": [{"name": "a", "start": [1, 1], "goal": [2, 1]}], "horizon": 30,
+                             "dynamic_obstacles": [{"type": "circle", "radius": 0.5,
+                                                    "waypoints": [[5.0, [10, 5]], [7.0, [14, 5]]]}]},
+                            semantic=False)
+    w = World(sc)
+    P = np.array([[10.0, 8.0], [12.0, 8.0], [14.0, 8.0]])
+    t = np.array([1.0, 6.0, 20.0])  # resting, moving at 2 m/s, resting
+    plain = w.dynamic_clearance(P, t, "box", 0.2)
+    padded = w.dynamic_clearance(P, t, "box", 0.2, step=0.1)
+    assert np.allclose(plain - padded, [0.0, 0.5 * 0.1 * 2.0, 0.0])
+    # a sample within one step of the motion counts it
+    assert w.dynamic_clearance(P[:1], [4.95], "box", 0.2, step=0.1)[0] < w.dynamic_clearance(P[:1], [4.95], "box", 0.2)[0]

@@ -232,8 +232,7 @@ class _Problem:
         # v_max * dt (inf-norm), so half of that is the between-samples margin
         self.step_margin = 0.5 * self.lim.v_max * self.dt
         self.obs_need = scenario.epsilon + P.margin + self.step_margin
-        # ... and a moving obstacle (or another robot) by its own speed times dt
-        self.dyn_pad = 0.5 * self.world.dynamic_speed * self.dt
+        # ... and a moving obstacle (World.dynamic_clearance's step) or another robot by its own speed
         self.v_cons = max((path_speed(c.t, c.xy) for c in constraints.items), default=0.0)
         self.field = CostToGo.for_robot(scenario, robot, margin=P.margin, resolution=P.field_resolution)
         self.half = np.array([self.lim.a_max, self.lim.alpha_max]) * self.ext * self.dt * P.window_scale
@@ -247,7 +246,7 @@ class _Problem:
         P = X[..., :2].reshape(-1, 2)
         tt = np.broadcast_to(t, (B, S)).reshape(-1) if self.world.dynamic else None
         return self.world.clearance(P, self.robot.shape, self.robot.size, tt, cap=self.cap,
-                                    dynamic_pad=self.dyn_pad).reshape(B, S)
+                                    step=self.dt).reshape(B, S)
 
     def con_clear(self, X: np.ndarray, t: np.ndarray) -> np.ndarray | None:
         if not self.cons.items:
@@ -300,7 +299,7 @@ class _Problem:
         t = np.unique(np.concatenate(ts))
         P = np.broadcast_to(p, (len(t), 2))
         if self.world.dynamic:
-            c = self.world.dynamic_clearance(P, t, self.robot.shape, self.robot.size) - self.dyn_pad
+            c = self.world.dynamic_clearance(P, t, self.robot.shape, self.robot.size, self.dt)
             if np.min(c) <= self.obs_need:
                 return False
         if self.cons.items:
