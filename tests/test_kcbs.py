@@ -310,3 +310,36 @@ def test_search_variants_solve_a_crowded_hall(kw):
         assert res.stats["deferred"] == 0
     if kw.get("avoid") == "all":
         assert res.stats["soft_calls"] > 0
+
+
+_WAYPOINT_DOC = {
+    "format": "stlplan.scenario/1", "name": "wp", "bounds": [0, 0, 10, 10], "horizon": 90, "goal_radius": 0.3,
+    "epsilon": 0.05, "robots": [{"name": "a", "start": [1, 1, 0], "goal": [9, 1]},
+                                {"name": "b", "start": [1, 6, 0], "goal": [9, 6]}],
+    "obstacles": [{"type": "box", "center": [5, 3.5], "size": [2, 1]}],
+    "spec": "F[15,40](dist_point(a, 5, 6) < 0.4) & F[0,70](dist_point(a, 2, 8) < 0.4) & F[0,85](reach(a, 0.3))"}
+
+
+@pytest.mark.parametrize("planner", ["cbot", "rrt", "stlcbot", "kcbot", "ppcbot", "stlrrt", "pprrt"])
+def test_spec_waypoints_are_visited_in_their_windows(planner):
+    """F[a,b](dist_point(r, x, y) < c) is enforced: the robot visits each waypoint within its window
+    (waiting there for a = 15 s, across b's lane) and then reaches its goal; the verifier's spec check
+    (the STL robustness of the whole formula) confirms it."""
+    from stlplan.scenario import scenario_from_dict
+    from stlplan.verify import verify
+
+    sc = scenario_from_dict(_WAYPOINT_DOC)
+    res = make_planner(planner).solve(sc, seed=0, time_limit=30.0)
+    assert res.status == Status.SOLVED, res.message
+    rep = verify(sc, res)
+    assert rep.success and rep.spec_ok, rep.problems
+    assert "monitored only" not in res.message
+
+
+def test_a_waypoint_past_its_deadline_fails_cleanly():
+    from stlplan.scenario import scenario_from_dict
+
+    sc = scenario_from_dict(dict(_WAYPOINT_DOC, spec="F[0,3](dist_point(a, 5, 9) < 0.4)"))
+    res = make_planner("stlcbot").solve(sc, seed=0, time_limit=5.0)
+    assert res.status in (Status.FAILED, Status.TIMEOUT)
+    assert "waypoint" in res.message or "time limit" in res.message

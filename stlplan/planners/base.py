@@ -17,6 +17,7 @@ the multi-robot planners compose.
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 import traceback
 from dataclasses import dataclass, field
@@ -138,6 +139,88 @@ class Planner:
         raise NotImplementedError
 
 
+def _is_visit(rb, robot: Robot) -> bool:
+    """A ReachBy at a place other than the robot's goal (a waypoint of the spec)."""
+    return max(abs(rb.center[0] - robot.goal[0]), abs(rb.center[1] - robot.goal[1])) > 1e-9
+
+
+_VARIANTS: dict = {}
+
+
+def _variant(scenario: Scenario, goal_radius: float, horizon: float) -> Scenario:
+    """``scenario`` with another goal radius and horizon, one object per variant (so that the
+    fields cached per scenario object are built once, not on every replan)."""
+    if goal_radius == scenario.goal_radius and horizon == scenario.horizon:
+        return scenario
+    key = (id(scenario), goal_radius, horizon)
+    hit = _VARIANTS.get(key)
+    if hit is not None and hit[0] is scenario:
+        return hit[1]
+    if len(_VARIANTS) > 256:
+        _VARIANTS.clear()
+    v = dataclasses.replace(scenario, goal_radius=goal_radius, horizon=horizon)
+    _VARIANTS[key] = (scenario, v)
+    return v
+
+
+def plan_with_visits(low: "LowLevelPlanner", robot: Robot, scenario: Scenario, constraints: ConstraintSet, *,
+                     seed: int = 0, deadline: "Deadline | float | None" = None,
+                     warm: LowLevelPlan | None = None) -> LowLevelPlan:
+    """Plan ``robot`` with ``low``, visiting the waypoints of its ReachBy constraints in time.
+
+    A ReachBy centred on the robot's goal (a reach-by deadline ``b``) makes
+    ``b`` the horizon of the (last) plan; the caller still checks it. One
+    centred elsewhere (the spec's
+    ``F[a,b](dist_point(r, x, y) < c)``) is a *visit*: visits are taken in
+    order of their deadlines, each as a leg planned by ``low`` to rest
+    inside the waypoint's box (radius 0.9 c) by ``b`` (the leg's horizon), from where the previous leg
+    stopped and when it stopped, or at ``a`` if that is later (the robot waits
+    at the waypoint); a leg that arrives after ``b`` fails the plan. The last
+    leg goes to the goal. Constraints are clipped to the times after the
+    leg's start (before it the robot was on an earlier leg, not resting at
+    the leg's start). Legs share the deadline; the plan is their
+    concatenation (each junction is a rest, as at a plan's end). Low-level
+    planners plan to a goal and do not read ReachBy themselves; without
+    visits this is ``low.plan`` as it is.
+    """
+    visits = sorted((rb for rb in constraints.reach if _is_visit(rb, robot)), key=lambda rb: (rb.t_e, rb.t_s))
+    # a reach-by deadline at the goal is the last leg's horizon (arriving earlier, the robot stays)
+    by = min([rb.t_e for rb in constraints.reach if not _is_visit(rb, robot)] + [scenario.horizon])
+    if not visits:
+        return low.plan(robot, _variant(scenario, scenario.goal_radius, by), constraints, seed=seed,
+                        deadline=deadline, warm=warm)
+    deadline = deadline if isinstance(deadline, Deadline) else Deadline(deadline)
+    dt = scenario.dt
+    legs = [(rb.center, 0.9 * rb.radius, rb) for rb in visits] + [(tuple(robot.goal), scenario.goal_radius, None)]
+    t_start, start = robot.start_time, tuple(robot.start) + ((0.0,) if len(robot.start) == 2 else ())
+    states, stats = None, {}  # the plan so far, ending at rest where the next leg starts
+    for k, (center, radius, rb) in enumerate(legs):
+        leg = dataclasses.replace(robot, start=start, goal=(float(center[0]), float(center[1])), start_time=t_start)
+        sc = _variant(scenario, float(radius), min(scenario.horizon, rb.t_e)) if rb is not None else \
+            _variant(scenario, scenario.goal_radius, by)
+        items = [dataclasses.replace(c, t_s=max(c.t_s, t_start)) for c in constraints.items if c.t_e >= t_start]
+        budget = deadline.sub(deadline.remaining() / (len(legs) - k))
+        lp = low.plan(leg, sc, ConstraintSet(items), seed=seed + 104729 * k, deadline=budget)
+        for key, v in lp.stats.items():
+            if isinstance(v, (int, float)) and not isinstance(v, bool):
+                stats[key] = stats.get(key, 0) + v
+        if not lp:
+            where = f"waypoint {k + 1} of {len(visits)}" if rb is not None else "the goal after the waypoints"
+            return LowLevelPlan(lp.status, stats=stats, message=f"leg to {where}: {lp.message or lp.status.value}")
+        # the leg holds at its start until t_start; up to the previous leg's arrival that stretch
+        # is the previous leg itself, after it the robot waits at the waypoint
+        states = lp.states if states is None else np.concatenate([states, lp.states[len(states):]])
+        if rb is not None:
+            if lp.arrival > rb.t_e + 1e-9:
+                return LowLevelPlan(Status.FAILED, stats=stats,
+                                    message=f"waypoint {k + 1} of {len(visits)} reached at {lp.arrival:.1f} s, after "
+                                            f"its deadline {rb.t_e:g} s")
+            end = lp.states[-1]
+            t_start = max(lp.arrival, math.ceil(rb.t_s / dt - 1e-9) * dt)
+            start = (float(end[0]), float(end[1]), float(end[2]))
+    return LowLevelPlan(Status.SOLVED, dt * np.arange(len(states)), states, stats=stats)
+
+
 class LowLevelPlanner(Planner):
     """A single-robot planner usable under time-indexed constraints.
 
@@ -164,7 +247,7 @@ class LowLevelPlanner(Planner):
         for i, r in enumerate(scenario.robots):
             share = deadline.sub(deadline.remaining() / (n - i))
             cs = ConstraintSet(list(spec.avoid[i]), list(spec.reach[i]))
-            lp = self.plan(r, scenario, cs, seed=seed + 7919 * i, deadline=share)
+            lp = plan_with_visits(self, r, scenario, cs, seed=seed + 7919 * i, deadline=share)
             if lp and spec.reach[i] and not reach_ok(lp, spec.reach[i]):
                 lp = LowLevelPlan(Status.FAILED, stats=lp.stats, message="plan misses a reach-by deadline of the spec")
             for k, v in lp.stats.items():

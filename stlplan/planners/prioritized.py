@@ -58,7 +58,7 @@ from ..geometry import shortest_path_length
 from ..result import Result, Status, Trajectory
 from ..scenario import Scenario
 from ..stl.formula import And, Always, Eventually, Formula, Not, Predicate
-from .base import Deadline, LowLevelPlan, LowLevelPlanner, Planner, make_planner, register
+from .base import Deadline, LowLevelPlan, LowLevelPlanner, Planner, make_planner, plan_with_visits, register
 
 __all__ = ["PPParams", "PrioritizedPlanner", "Team", "SpecConstraints", "spec_constraints", "plan_in_order",
            "trajectory_constraint", "start_guard_constraint", "derive_seed", "priority_order", "low_level_for"]
@@ -239,7 +239,7 @@ class Team:
         cs = ConstraintSet(list(self.spec.avoid[r]) + list(cons), list(self.spec.reach[r]))
         budget = self.call_time if call_time is None else min(call_time, self.call_time)
         low = self.low if wait else self._no_wait()
-        lp = low.plan(sc.robots[r], sc, cs, seed=seed, deadline=self.deadline.sub(budget), warm=warm)
+        lp = plan_with_visits(low, sc.robots[r], sc, cs, seed=seed, deadline=self.deadline.sub(budget), warm=warm)
         st = self.stats
         calls, failures = ("soft_calls", "soft_failures") if soft else ("low_level_calls", "low_level_failures")
         st[calls] = st.get(calls, 0) + 1
