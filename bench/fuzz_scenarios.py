@@ -5,7 +5,8 @@ circle and polygon obstacles, moving circles, 1-5 robots (``--large``: 4-12
 on bigger maps) with box or disc footprints, random headings, unicycle
 limits or single-integrator robots (2- or inf-norm), optional start times,
 time steps 0.05-0.2 s, horizons off the time grid, epsilon 0-0.05, and now
-and then a spec (a reach-by deadline, an avoided box, a pairwise distance).
+and then a spec (a reach-by deadline, an avoided box, a waypoint to visit in a
+window, a pairwise distance).
 Scenarios the format's semantic checks refuse are counted and skipped.
 Every planner solves every kept scenario under ``--time-limit``; the
 verifier checks every result. Printed: any crash, any ``error`` result,
@@ -87,6 +88,10 @@ def random_scenario(seed: int, large: bool = False) -> dict:
                 f"{y0 + 0.6 * H:.2f}))")
     elif u < 0.4 and n >= 2:
         spec = "G[0,10](dist2(q0, q1) > 0.8)"
+    elif u < 0.5:  # a waypoint to visit in a window
+        a = float(rng.uniform(0, 10))
+        wx, wy = inside(0.2, 0.8)
+        spec = f"F[{a:.1f},{a + rng.uniform(15, 30):.1f}](dist_point(q0, {wx:.2f}, {wy:.2f}) < 0.4)"
     return {"format": "stlplan.scenario/1", "name": f"fuzz-{seed}", "bounds": [x0, y0, x0 + W, y0 + H],
             "obstacles": obstacles, "dynamic_obstacles": moving, "robots": robots,
             "dt": float(rng.choice([0.05, 0.1, 0.2])), "horizon": float(rng.uniform(30, 90)),

@@ -31,10 +31,11 @@ K-CBS (:func:`stlplan.planners.kcbs.plan_group`).
 MA-STL ``spec``
     Conjuncts of a top-level conjunction of the forms ``F[a,b](reach(r, c))``,
     ``F[a,b](dist_goal(r) < c)``, ``F[a,b](dist_point(r, x, y) < c)`` become
-    :class:`~stlplan.constraints.ReachBy` constraints (passed down in
-    ``ConstraintSet.reach`` *and* checked on every returned low-level plan,
-    since a low-level planner may not read them: a plan that misses one is a
-    failed plan); ``G[a,b](!in_box(r, x0, y0, x1, y1))``,
+    :class:`~stlplan.constraints.ReachBy` constraints, planned by
+    :func:`stlplan.planners.base.plan_with_visits` (a deadline at the goal is
+    the plan's horizon; a waypoint elsewhere is a leg to it, within its
+    window, before the leg to the goal) *and* checked on every returned plan
+    (a plan that misses one is a failed plan); ``G[a,b](!in_box(r, x0, y0, x1, y1))``,
     ``G[a,b](in_box(...) < c)``, ``G[a,b](dist_point(r, x, y) > d)`` become
     static :class:`MovingFootprint` squares active over ``[a, b]`` (a
     rectangle is covered by squares whose union is exactly the rectangle;
