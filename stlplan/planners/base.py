@@ -177,8 +177,8 @@ def plan_with_visits(low: "LowLevelPlanner", robot: Robot, scenario: Scenario, c
     stopped and when it stopped, or at ``a`` if that is later (the robot waits
     at the waypoint); a leg that arrives after ``b`` fails the plan. The last
     leg goes to the goal. Constraints are clipped to the times after the
-    leg's start (before it the robot was on an earlier leg, not resting at
-    the leg's start). Legs share the deadline; the plan is their
+    time the robot is at the leg's start (before it the robot was on an
+    earlier leg; the wait at a waypoint is checked). Legs share the deadline; the plan is their
     concatenation (each junction is a rest, as at a plan's end). Low-level
     planners plan to a goal and do not read ReachBy themselves; without
     visits this is ``low.plan`` as it is.
@@ -193,12 +193,13 @@ def plan_with_visits(low: "LowLevelPlanner", robot: Robot, scenario: Scenario, c
     dt = scenario.dt
     legs = [(rb.center, 0.9 * rb.radius, rb) for rb in visits] + [(tuple(robot.goal), scenario.goal_radius, None)]
     t_start, start = robot.start_time, tuple(robot.start) + ((0.0,) if len(robot.start) == 2 else ())
+    t_here = 0.0  # since when the robot rests at the leg's start (the previous leg's arrival)
     states, stats = None, {}  # the plan so far, ending at rest where the next leg starts
     for k, (center, radius, rb) in enumerate(legs):
         leg = dataclasses.replace(robot, start=start, goal=(float(center[0]), float(center[1])), start_time=t_start)
         sc = _variant(scenario, float(radius), min(scenario.horizon, rb.t_e)) if rb is not None else \
             _variant(scenario, scenario.goal_radius, by)
-        items = [dataclasses.replace(c, t_s=max(c.t_s, t_start)) for c in constraints.items if c.t_e >= t_start]
+        items = [dataclasses.replace(c, t_s=max(c.t_s, t_here)) for c in constraints.items if c.t_e >= t_here]
         budget = deadline.sub(deadline.remaining() / (len(legs) - k))
         lp = low.plan(leg, sc, ConstraintSet(items), seed=seed + 104729 * k, deadline=budget)
         for key, v in lp.stats.items():
@@ -216,6 +217,7 @@ def plan_with_visits(low: "LowLevelPlanner", robot: Robot, scenario: Scenario, c
                                     message=f"waypoint {k + 1} of {len(visits)} reached at {lp.arrival:.1f} s, after "
                                             f"its deadline {rb.t_e:g} s")
             end = lp.states[-1]
+            t_here = lp.arrival
             t_start = max(lp.arrival, math.ceil(rb.t_s / dt - 1e-9) * dt)
             start = (float(end[0]), float(end[1]), float(end[2]))
     return LowLevelPlan(Status.SOLVED, dt * np.arange(len(states)), states, stats=stats)
