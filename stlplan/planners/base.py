@@ -170,18 +170,18 @@ def plan_with_visits(low: "LowLevelPlanner", robot: Robot, scenario: Scenario, c
 
     A ReachBy centred on the robot's goal (a reach-by deadline ``b``) makes
     ``b`` the horizon of the (last) plan; the caller still checks it. One
-    centred elsewhere (the spec's
-    ``F[a,b](dist_point(r, x, y) < c)``) is a *visit*: visits are taken in
-    order of their deadlines, each as a leg planned by ``low`` to rest
-    inside the waypoint's box (radius 0.9 c) by ``b`` (the leg's horizon), from where the previous leg
-    stopped and when it stopped, or at ``a`` if that is later (the robot waits
-    at the waypoint); a leg that arrives after ``b`` fails the plan. The last
-    leg goes to the goal. Constraints are clipped to the times after the
-    time the robot is at the leg's start (before it the robot was on an
-    earlier leg; the wait at a waypoint is checked). Legs share the deadline; the plan is their
-    concatenation (each junction is a rest, as at a plan's end). Low-level
-    planners plan to a goal and do not read ReachBy themselves; without
-    visits this is ``low.plan`` as it is.
+    centred elsewhere (the spec's ``F[a,b](dist_point(r, x, y) < c)``) is a
+    *visit*. Visits are taken in order of their deadlines, each as a leg
+    planned by ``low`` to rest inside the waypoint's box (radius 0.9 c) by
+    ``b`` (the leg's horizon), starting where and when the previous leg
+    stopped, or at ``a`` if that is later (the robot waits at the waypoint).
+    The last leg goes to the goal. Each leg's constraints are clipped to the
+    times from which the robot rests at the leg's start (before, it was on
+    an earlier leg; the wait at a waypoint is checked). Legs share the
+    deadline; the plan is their concatenation (each junction is a rest, as
+    at a plan's end). Low-level planners plan to a goal and do not read
+    ReachBy themselves; without visits this is ``low.plan`` (with the
+    deadline's horizon).
     """
     visits = sorted((rb for rb in constraints.reach if _is_visit(rb, robot)), key=lambda rb: (rb.t_e, rb.t_s))
     # a reach-by deadline at the goal is the last leg's horizon (arriving earlier, the robot stays)
