@@ -343,3 +343,47 @@ def test_a_waypoint_past_its_deadline_fails_cleanly():
     res = make_planner("stlcbot").solve(sc, seed=0, time_limit=5.0)
     assert res.status in (Status.FAILED, Status.TIMEOUT)
     assert "waypoint" in res.message or "time limit" in res.message
+
+
+_PASSING_DOC = {
+    "format": "stlplan.scenario/1", "name": "pass", "bounds": [0, 0, 10, 10], "horizon": 60, "goal_radius": 0.3,
+    "epsilon": 0.05, "robots": [{"name": "a", "start": [1, 5, 0], "goal": [9, 5]},
+                                {"name": "b", "start": [9, 5.6, 3.14], "goal": [1, 5.6]}],
+    "spec": "G[0,40](dist2(a, b) > 1.5)"}
+
+
+@pytest.mark.parametrize("planner", ["stlcbot", "kcbot", "ppcbot", "stlrrt", "pprrt"])
+def test_spec_pairwise_distance_is_enforced(planner):
+    """G[a,b](dist2(i, j) > d) is a pairwise rule: two robots that would pass 0.6 m apart keep 1.5 m."""
+    from stlplan.scenario import scenario_from_dict
+    from stlplan.verify import verify
+
+    sc = scenario_from_dict(_PASSING_DOC)
+    res = make_planner(planner).solve(sc, seed=0, time_limit=30.0)
+    assert res.status == Status.SOLVED, res.message
+    rep = verify(sc, res)
+    assert rep.success and rep.spec_ok, rep.problems
+    ta, tb = res.trajectories
+    t = np.linspace(0, 40, 4001)
+    d = np.hypot(*(ta.position_at(t) - tb.position_at(t)).T)
+    assert d.min() > 1.5
+
+
+def test_pairwise_rule_margins():
+    """The rule's footprint-clearance margin implies the distance for every pair of shapes."""
+    from stlplan.planners.prioritized import spec_constraints
+    from stlplan.scenario import scenario_from_dict
+
+    def rules(spec, shape_b="box"):
+        robots = [{"name": "a", "start": [1, 1], "goal": [2, 2], "size": 0.2},
+                  {"name": "b", "start": [5, 5], "goal": [6, 6], "size": 0.3, "shape": shape_b}]
+        doc = {"format": "stlplan.scenario/1", "name": "m", "bounds": [0, 0, 10, 10], "robots": robots,
+               "epsilon": 0.05, "spec": spec}
+        return spec_constraints(scenario_from_dict(doc, semantic=False)).pairs
+
+    (r,) = rules("G[1,5](dist_inf(a, b) > 1.0)")
+    assert (r.i, r.j, r.t_s, r.t_e) == (0, 1, 1.0, 5.0) and r.margin == pytest.approx(0.5)
+    assert rules("G[1,5](dist_inf(a, b) > 1.0)", "disc")[0].margin == pytest.approx(math.sqrt(2) - 0.5)
+    assert rules("G[0,9](dist2(b, a) > 2)")[0].margin == pytest.approx(1.5)
+    assert rules("G[0,9](clear(a, b) > 0.4)")[0].margin == pytest.approx(0.4)
+    assert rules("G[0,9](dist2(a, b) > 0.55)") == []  # implied by the safety margin 2 epsilon

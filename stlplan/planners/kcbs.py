@@ -121,7 +121,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..conflicts import Conflict, common_grid, detect_conflicts, select_conflict
+from ..conflicts import Conflict, common_grid, detect_conflicts, rule_conflicts, select_conflict
 from ..result import Result, Status
 from ..scenario import Scenario
 from .base import Deadline, LowLevelPlan, Planner, make_planner, register
@@ -331,9 +331,19 @@ def conflict_constraint(scenario: Scenario, c: Conflict, owner: int, plan: LowLe
     t_e = c.t_e + pad
     if span is not None:
         t_e = max(t_e, t_s + span)
+    if c.rule is not None:  # a spec's pairwise rule: its margin, within its interval
+        ru = c.rule
+        t_e = ru.t_e if t_e >= plan.arrival - 1e-9 else min(t_e, ru.t_e)
+        return trajectory_constraint(scenario, owner, plan, max(t_s, ru.t_s), t_e, ru.margin)
     if t_e >= plan.arrival - 1e-9:
         t_e = math.inf  # the owner is parked at its goal from then on
     return trajectory_constraint(scenario, owner, plan, t_s, t_e)
+
+
+def _member_rule_conflicts(team: Team, members, plans: dict) -> list[Conflict]:
+    """Violations of the spec's pairwise rules among a meta-robot's members."""
+    rules = [ru for ru in team.spec.pairs if ru.i in plans and ru.j in plans and ru.i in members and ru.j in members]
+    return rule_conflicts(team.scenario, plans, rules) if rules else []
 
 
 def _plan_joint(team: Team, members, cons, *, seed: int, mode: str, between: bool):
@@ -348,7 +358,8 @@ def _plan_joint(team: Team, members, cons, *, seed: int, mode: str, between: boo
             out = None
         else:
             sub = sc.with_robots([sc.robots[q] for q in members])
-            if detect_conflicts(sub, [out[q] for q in members], mode=mode, between=between):
+            if detect_conflicts(sub, [out[q] for q in members], mode=mode, between=between) \
+                    or _member_rule_conflicts(team, members, out):
                 out = None
     if out is None:
         team.stats["joint_failures"] = team.stats.get("joint_failures", 0) + 1
@@ -400,7 +411,8 @@ def plan_group(team: Team, members, cons, *, seed: int, orders: int = 6, start_g
             guarded.add(failed)
             continue
         sub = sc.with_robots([sc.robots[q] for q in members])
-        if not detect_conflicts(sub, [plans[q] for q in members], mode=mode, between=between):
+        if not detect_conflicts(sub, [plans[q] for q in members], mode=mode, between=between) \
+                and not _member_rule_conflicts(team, members, plans):
             return plans
     return None
 
@@ -436,6 +448,8 @@ class _Search:
         grid = common_grid(plans, sc.dt)
         out = detect_conflicts(sc, mode=P.detection, between=P.between, method=method, involving=involving,
                                grid=grid)
+        if self.team.spec.pairs:
+            out = out + rule_conflicts(sc, plans, self.team.spec.pairs, involving=involving)
         self.stats["detect_s"] += self.team.deadline.elapsed() - t0
         return out
 

@@ -40,9 +40,14 @@ MA-STL ``spec``
     static :class:`MovingFootprint` squares active over ``[a, b]`` (a
     rectangle is covered by squares whose union is exactly the rectangle;
     ``margin = -size`` turns the footprint clearance into the position's
-    distance to the square). Every other conjunct is reported in the
-    result's message as "not enforced (monitored only)"; the mission
-    robustness in ``metrics`` covers all of it.
+    distance to the square); ``G[a,b](dist_inf(i, j) > d)``,
+    ``G[a,b](dist2(i, j) > d)`` and ``G[a,b](clear(i, j) > d)`` become
+    :class:`~stlplan.conflicts.PairRule` s on the footprint clearance (PP:
+    constraints against the robots planned before; K-CBS: conflicts like
+    the safety ones, :func:`stlplan.conflicts.rule_conflicts`, split into
+    constraints with the rule's margin over its interval). Every other
+    conjunct is reported in the result's message as "not enforced
+    (monitored only)"; the mission robustness in ``metrics`` covers all of it.
 """
 
 from __future__ import annotations
@@ -53,7 +58,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..conflicts import detect_conflicts
+from ..conflicts import PairRule, detect_conflicts, rule_conflicts
 from ..constraints import ConstraintSet, MovingFootprint, ReachBy
 from ..geometry import shortest_path_length
 from ..result import Result, Status, Trajectory
@@ -62,7 +67,8 @@ from ..stl.formula import And, Always, Eventually, Formula, Not, Predicate
 from .base import Deadline, LowLevelPlan, LowLevelPlanner, Planner, make_planner, plan_with_visits, register
 
 __all__ = ["PPParams", "PrioritizedPlanner", "Team", "SpecConstraints", "spec_constraints", "plan_in_order",
-           "trajectory_constraint", "start_guard_constraint", "derive_seed", "priority_order", "low_level_for"]
+           "trajectory_constraint", "rule_constraints", "start_guard_constraint", "derive_seed", "priority_order",
+           "low_level_for"]
 
 
 # --------------------------------------------------------------------------- seeds
@@ -73,11 +79,22 @@ def derive_seed(*parts: int) -> int:
 
 # --------------------------------------------------------------------------- constraints from plans
 def trajectory_constraint(scenario: Scenario, q: int, plan: LowLevelPlan, t_s: float = 0.0,
-                          t_e: float = math.inf) -> MovingFootprint:
-    """Avoid robot ``q``'s footprint along its plan during ``[t_s, t_e]`` (margin ``2 epsilon``)."""
+                          t_e: float = math.inf, margin: float | None = None) -> MovingFootprint:
+    """Avoid robot ``q``'s footprint along its plan during ``[t_s, t_e]`` (margin ``2 epsilon``,
+    or ``margin``: a spec's pairwise rule)."""
     r = scenario.robots[q]
     return MovingFootprint(r.name, np.asarray(plan.t, float), np.asarray(plan.xy, float).copy(), r.shape, r.size,
-                           float(t_s), float(t_e), 2.0 * scenario.epsilon)
+                           float(t_s), float(t_e), 2.0 * scenario.epsilon if margin is None else float(margin))
+
+
+def rule_constraints(team: "Team", r: int, plans: dict) -> list[MovingFootprint]:
+    """The spec's pairwise rules between robot ``r`` and the robots of ``plans``, as constraints on ``r``."""
+    out = []
+    for ru in team.spec.pairs:
+        q = ru.j if ru.i == r else ru.i if ru.j == r else None
+        if q is not None and q in plans:
+            out.append(trajectory_constraint(team.scenario, q, plans[q], ru.t_s, ru.t_e, ru.margin))
+    return out
 
 
 def start_guard_constraint(scenario: Scenario, q: int, guard: float) -> MovingFootprint:
@@ -98,6 +115,7 @@ class SpecConstraints:
 
     avoid: list[list[MovingFootprint]]
     reach: list[list[ReachBy]]
+    pairs: list[PairRule] = field(default_factory=list)
     enforced: list[str] = field(default_factory=list)
     monitored: list[str] = field(default_factory=list)
 
@@ -158,7 +176,11 @@ def spec_constraints(scenario: Scenario) -> SpecConstraints:
             sig, c, k = lit
             rname = sig.args[0] if sig.args and isinstance(sig.args[0], str) else None
             ri = names.get(rname)
-            if ri is not None and c != 0:
+            rj = names.get(sig.args[1]) if len(sig.args) == 2 and isinstance(sig.args[1], str) else None
+            if isinstance(g, Always) and c > 0 and sig.name in ("dist_inf", "dist2", "clear") and ri is not None \
+                    and rj is not None and ri != rj:
+                done = _add_pair(out, scenario, ri, rj, sig.name, -k / c, g.a, g.b)
+            elif ri is not None and c != 0:
                 robot = scenario.robots[ri]
                 bound = -k / c  # c > 0: sig >= bound; c < 0: sig <= bound
                 a, b = g.a, g.b
@@ -181,6 +203,27 @@ def spec_constraints(scenario: Scenario) -> SpecConstraints:
                         done = _add_avoid(out, scenario, ri, _squares(x0, y0, x1, y1), a, b, len(out.enforced))
         (out.enforced if done else out.monitored).append(str(g))
     return out
+
+
+def _add_pair(out: SpecConstraints, scenario: Scenario, ri: int, rj: int, name: str, bound: float,
+              a: float, b: float) -> bool:
+    """``G[a,b](name(ri, rj) >= bound)`` as a PairRule on the footprint clearance (pair_clearance).
+
+    ``clear`` is that clearance; ``dist2``: every pair_clearance is at most
+    the centre distance minus both sizes, so ``clearance > bound - s_i - s_j``
+    implies it; ``dist_inf``: exactly that for two boxes (their clearance is
+    inf-norm), else ``sqrt 2 bound - s_i - s_j`` (the Euclidean bound). A
+    rule the safety margin ``2 epsilon`` already implies adds nothing."""
+    r1, r2 = scenario.robots[ri], scenario.robots[rj]
+    if name == "clear":
+        m = bound
+    elif name == "dist2" or (r1.shape == "box" and r2.shape == "box"):
+        m = bound - r1.size - r2.size
+    else:
+        m = math.sqrt(2.0) * bound - r1.size - r2.size
+    if m > 2.0 * scenario.epsilon:
+        out.pairs.append(PairRule(min(ri, rj), max(ri, rj), float(a), float(b), float(m)))
+    return True
 
 
 def _add_avoid(out: SpecConstraints, scenario: Scenario, ri: int, squares, a: float, b: float, tag: int) -> bool:
@@ -313,6 +356,7 @@ def plan_in_order(team: Team, order, base_cons, *, seed: int, guarded=frozenset(
     for pos, r in enumerate(order):
         cons = list(base_cons[r]) + outside
         cons += [trajectory_constraint(sc, q, plans[q]) for q in order[:pos]]
+        cons += rule_constraints(team, r, {**fixed, **plans})
         cons += [start_guard_constraint(sc, q, start_guard) for q in order[pos + 1:] if q in guarded]
         lp = team.plan(r, cons, derive_seed(seed, r))
         if not lp:
@@ -410,7 +454,8 @@ class PrioritizedPlanner(Planner):
                                           start_guard=P.start_guard)
             if plans is not None:
                 full = [plans[k] for k in range(N)]
-                left = detect_conflicts(scenario, full, mode="intersect")
+                left = detect_conflicts(scenario, full, mode="intersect") + rule_conflicts(scenario, full,
+                                                                                          team.spec.pairs)
                 if not left:
                     return team.result(self.name, full, stats={"restarts": restarts, "order": order})
                 failed = left[0].j if left[0].j in plans else left[0].i
