@@ -387,3 +387,24 @@ def test_pairwise_rule_margins():
     assert rules("G[0,9](dist2(b, a) > 2)")[0].margin == pytest.approx(1.5)
     assert rules("G[0,9](clear(a, b) > 0.4)")[0].margin == pytest.approx(0.4)
     assert rules("G[0,9](dist2(a, b) > 0.55)") == []  # implied by the safety margin 2 epsilon
+
+
+@pytest.mark.parametrize("planner", ["cbot", "rrt", "stlcbot", "ppcbot"])
+@pytest.mark.parametrize("spec", ["G[0,60](in_box(a, 0.3, 0.3, 9.7, 7) > 0)",    # stay inside: the short way is out
+                                  "F[0,50](in_box(a, 7, 0.5, 9.5, 3) > 0.1)"])   # visit a region
+def test_spec_regions_to_stay_in_and_to_visit(planner, spec):
+    """G[a,b](in_box(...) > c) avoids everything around the box during [a, b]; F[a,b](in_box(...) > c)
+    visits the largest square inside it. A wall leaves a short way above (out of the box) and a long
+    way below."""
+    from stlplan.scenario import scenario_from_dict
+    from stlplan.verify import verify
+
+    doc = {"format": "stlplan.scenario/1", "name": "ib", "bounds": [0, 0, 10, 10], "horizon": 60,
+           "goal_radius": 0.3, "epsilon": 0.05, "robots": [{"name": "a", "start": [1, 6, 0], "goal": [9, 6]}],
+           "obstacles": [{"type": "box", "center": [5, 5], "size": [0.4, 7]}], "spec": spec}
+    sc = scenario_from_dict(doc)
+    res = make_planner(planner).solve(sc, seed=0, time_limit=30.0)
+    assert res.status == Status.SOLVED, res.message
+    rep = verify(sc, res)
+    assert rep.success and rep.spec_ok, rep.problems
+    assert "monitored only" not in res.message

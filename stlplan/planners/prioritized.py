@@ -40,7 +40,9 @@ MA-STL ``spec``
     static :class:`MovingFootprint` squares active over ``[a, b]`` (a
     rectangle is covered by squares whose union is exactly the rectangle;
     ``margin = -size`` turns the footprint clearance into the position's
-    distance to the square); ``G[a,b](dist_inf(i, j) > d)``,
+    distance to the square), and so does ``G[a,b](in_box(r, ...) > c)`` for
+    the space around the box (stay inside); ``F[a,b](in_box(r, ...) > c)``
+    is a visit of the largest square inside the (shrunk) box; ``G[a,b](dist_inf(i, j) > d)``,
     ``G[a,b](dist2(i, j) > d)`` and ``G[a,b](clear(i, j) > d)`` become
     :class:`~stlplan.conflicts.PairRule` s on the footprint clearance (PP:
     constraints against the robots planned before; K-CBS: conflicts like
@@ -201,8 +203,32 @@ def spec_constraints(scenario: Scenario) -> SpecConstraints:
                     x0, y0, x1, y1 = x0 + m, y0 + m, x1 - m, y1 - m
                     if x1 > x0 and y1 > y0:
                         done = _add_avoid(out, scenario, ri, _squares(x0, y0, x1, y1), a, b, len(out.enforced))
+                elif c > 0 and sig.name == "in_box":
+                    # in_box >= m: the position is inside the box shrunk by m
+                    m = bound
+                    x0, y0, x1, y1 = sig.args[1] + m, sig.args[2] + m, sig.args[3] - m, sig.args[4] - m
+                    if x1 > x0 and y1 > y0 and isinstance(g, Always):
+                        # stay inside during [a, b]: everything around the box is avoided then
+                        rects = _around(scenario.bounds, robot.size, x0, y0, x1, y1)
+                        squares = [q for rc in rects for q in _squares(*rc)]
+                        done = _add_avoid(out, scenario, ri, squares, a, b, len(out.enforced))
+                    elif x1 > x0 and y1 > y0:
+                        # visit: the largest square inside the box, around its centre
+                        half = 0.5 * min(x1 - x0, y1 - y0)
+                        out.reach[ri].append(ReachBy((0.5 * (x0 + x1), 0.5 * (y0 + y1)), float(half), a, b))
+                        done = True
         (out.enforced if done else out.monitored).append(str(g))
     return out
+
+
+def _around(bounds, size: float, x0: float, y0: float, x1: float, y1: float) -> list[tuple]:
+    """Rectangles covering the workspace (with room for a footprint of ``size``) outside the box."""
+    bx0, by0, bx1, by1 = (bounds[0] - size - 1.0, bounds[1] - size - 1.0, bounds[2] + size + 1.0,
+                          bounds[3] + size + 1.0)
+    x0, x1 = max(x0, bx0), min(x1, bx1)
+    y0, y1 = max(y0, by0), min(y1, by1)
+    rects = [(bx0, by0, x0, by1), (x1, by0, bx1, by1), (x0, by0, x1, y0), (x0, y1, x1, by1)]
+    return [r for r in rects if r[2] - r[0] > 1e-9 and r[3] - r[1] > 1e-9]
 
 
 def _add_pair(out: SpecConstraints, scenario: Scenario, ri: int, rj: int, name: str, bound: float,
