@@ -35,15 +35,17 @@ MA-STL ``spec``
     :func:`stlplan.planners.base.plan_with_visits` (a deadline at the goal is
     the plan's horizon; a waypoint elsewhere is a leg to it, within its
     window, before the leg to the goal) *and* checked on every returned plan
-    (a plan that misses one is a failed plan); ``G[a,b](!in_box(r, x0, y0, x1, y1))``,
+    (a plan that misses one is a failed plan);
+    ``G[a,b](!in_box(r, x0, y0, x1, y1))``,
     ``G[a,b](in_box(...) < c)``, ``G[a,b](dist_point(r, x, y) > d)`` become
     static :class:`MovingFootprint` squares active over ``[a, b]`` (a
     rectangle is covered by squares whose union is exactly the rectangle;
     ``margin = -size`` turns the footprint clearance into the position's
     distance to the square), and so does ``G[a,b](in_box(r, ...) > c)`` for
     the space around the box (stay inside); ``F[a,b](in_box(r, ...) > c)``
-    is a visit of the largest square inside the (shrunk) box; ``G[a,b](dist_inf(i, j) > d)``,
-    ``G[a,b](dist2(i, j) > d)`` and ``G[a,b](clear(i, j) > d)`` become
+    is a visit of the largest square inside the (shrunk) box;
+    ``G[a,b](dist_inf(i, j) > d)``, ``G[a,b](dist2(i, j) > d)`` and
+    ``G[a,b](clear(i, j) > d)`` become
     :class:`~stlplan.conflicts.PairRule` s on the footprint clearance (PP:
     constraints against the robots planned before; K-CBS: conflicts like
     the safety ones, :func:`stlplan.conflicts.rule_conflicts`, split into
