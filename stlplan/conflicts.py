@@ -168,7 +168,6 @@ def rule_conflicts(scenario: Scenario, trajectories: Sequence, rules: Sequence[P
     return out
 
 
-
 # --------------------------------------------------------------------------- the common grid
 def _txy(tr) -> tuple[np.ndarray, np.ndarray]:
     """(t, xy) of a Trajectory, a LowLevelPlan or a (t, xy) pair."""

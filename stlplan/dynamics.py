@@ -13,11 +13,10 @@ Arrays are batched: states (B, 5), commands (B, 2), rollouts (B, steps + 1, 5).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
-
-import dataclasses
 
 from .scenario import Robot, SingleIntegrator, Unicycle
 

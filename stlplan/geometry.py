@@ -24,6 +24,7 @@ __all__ = [
     "World",
     "pair_clearance",
     "path_speed",
+    "segment_speeds",
     "box_signed_dist",
     "circle_signed_dist",
     "segments_signed_dist",
@@ -103,15 +104,19 @@ def pair_clearance(P, Q, shape_i: str, s_i: float, shape_j: str, s_j: float) -> 
 
 
 # --------------------------------------------------------------------------- world
+def segment_speeds(t, xy) -> np.ndarray:
+    """Speeds (2-norm) of the pieces of a piecewise-linear path through ``xy`` at times ``t``: (n-1,),
+    0 for a piece of no duration."""
+    t, xy = np.asarray(t, float), np.asarray(xy, float).reshape(-1, 2)
+    h = np.diff(t)
+    d = np.hypot(*np.diff(xy, axis=0).T)
+    return np.where(h > 0, d / np.where(h > 0, h, 1.0), 0.0)
+
+
 def path_speed(t, xy) -> float:
     """Fastest speed (2-norm) of a piecewise-linear path through positions ``xy`` at times ``t``."""
-    t, xy = np.asarray(t, float), np.asarray(xy, float).reshape(-1, 2)
-    if len(t) < 2:
-        return 0.0
-    dt = np.diff(t)
-    d = np.hypot(*np.diff(xy, axis=0).T)
-    ok = dt > 0
-    return float(np.max(d[ok] / dt[ok])) if np.any(ok) else 0.0
+    v = segment_speeds(t, xy)
+    return float(v.max()) if len(v) else 0.0
 
 
 class World:
@@ -151,6 +156,8 @@ class World:
             self.poly_lo = np.array([p.vertices().min(axis=0) for p in polys])
             self.poly_hi = np.array([p.vertices().max(axis=0) for p in polys])
         self.dynamic = scenario.dynamic_obstacles
+        # per moving obstacle: waypoint times and the speed of each piece between them
+        self._dyn_speeds = [(np.asarray(ob.times, float), segment_speeds(ob.times, ob.points)) for ob in self.dynamic]
 
     @property
     def n_static(self) -> int:
@@ -233,7 +240,7 @@ class World:
             return out
         norm = "inf" if shape == "box" else "2"
         t = np.broadcast_to(np.asarray(t, float).reshape(-1), (len(P),))
-        for ob in self.dynamic:
+        for ob, (T, seg) in zip(self.dynamic, self._dyn_speeds):
             Q = P - ob.position(t)
             s = ob.shape
             if isinstance(s, CircleObstacle):
@@ -246,9 +253,7 @@ class World:
                 v = s.vertices()
                 d = segments_signed_dist(Q, v, np.roll(v, -1, axis=0), norm).min(axis=1)
                 d = np.where(shapely.contains_xy(shapely.Polygon(v), Q[:, 0], Q[:, 1]), -d, d)
-            if step > 0 and len(ob.times) > 1:
-                T = np.asarray(ob.times, float)
-                seg = np.hypot(*np.diff(np.asarray(ob.points, float), axis=0).T) / np.maximum(np.diff(T), 1e-300)
+            if step > 0 and len(seg):
                 near = (T[None, :-1] < t[:, None] + step) & (T[None, 1:] > t[:, None] - step)
                 d = d - 0.5 * step * np.max(np.where(near, seg[None, :], 0.0), axis=1)
             out = np.minimum(out, d - size)

@@ -312,6 +312,20 @@ def test_search_variants_solve_a_crowded_hall(kw):
         assert res.stats["soft_calls"] > 0
 
 
+
+def _solve_meeting_spec(doc: dict, planner: str):
+    """Solve ``doc`` with ``planner``: solved, verified (spec included) and nothing monitored only."""
+    from stlplan.scenario import scenario_from_dict
+    from stlplan.verify import verify
+
+    sc = scenario_from_dict(doc)
+    res = make_planner(planner).solve(sc, seed=0, time_limit=30.0)
+    assert res.status == Status.SOLVED, res.message
+    rep = verify(sc, res)
+    assert rep.success and rep.spec_ok, rep.problems
+    assert "monitored only" not in res.message
+    return res
+
 _WAYPOINT_DOC = {
     "format": "stlplan.scenario/1", "name": "wp", "bounds": [0, 0, 10, 10], "horizon": 90, "goal_radius": 0.3,
     "epsilon": 0.05, "robots": [{"name": "a", "start": [1, 1, 0], "goal": [9, 1]},
@@ -325,15 +339,7 @@ def test_spec_waypoints_are_visited_in_their_windows(planner):
     """F[a,b](dist_point(r, x, y) < c) is enforced: the robot visits each waypoint within its window
     (waiting there for a = 15 s, across b's lane) and then reaches its goal; the verifier's spec check
     (the STL robustness of the whole formula) confirms it."""
-    from stlplan.scenario import scenario_from_dict
-    from stlplan.verify import verify
-
-    sc = scenario_from_dict(_WAYPOINT_DOC)
-    res = make_planner(planner).solve(sc, seed=0, time_limit=30.0)
-    assert res.status == Status.SOLVED, res.message
-    rep = verify(sc, res)
-    assert rep.success and rep.spec_ok, rep.problems
-    assert "monitored only" not in res.message
+    _solve_meeting_spec(_WAYPOINT_DOC, planner)
 
 
 def test_a_waypoint_past_its_deadline_fails_cleanly():
@@ -355,14 +361,7 @@ _PASSING_DOC = {
 @pytest.mark.parametrize("planner", ["stlcbot", "kcbot", "ppcbot", "stlrrt", "pprrt"])
 def test_spec_pairwise_distance_is_enforced(planner):
     """G[a,b](dist2(i, j) > d) is a pairwise rule: two robots that would pass 0.6 m apart keep 1.5 m."""
-    from stlplan.scenario import scenario_from_dict
-    from stlplan.verify import verify
-
-    sc = scenario_from_dict(_PASSING_DOC)
-    res = make_planner(planner).solve(sc, seed=0, time_limit=30.0)
-    assert res.status == Status.SOLVED, res.message
-    rep = verify(sc, res)
-    assert rep.success and rep.spec_ok, rep.problems
+    res = _solve_meeting_spec(_PASSING_DOC, planner)
     ta, tb = res.trajectories
     t = np.linspace(0, 40, 4001)
     d = np.hypot(*(ta.position_at(t) - tb.position_at(t)).T)
@@ -396,15 +395,7 @@ def test_spec_regions_to_stay_in_and_to_visit(planner, spec):
     """G[a,b](in_box(...) > c) avoids everything around the box during [a, b]; F[a,b](in_box(...) > c)
     visits the largest square inside it. A wall leaves a short way above (out of the box) and a long
     way below."""
-    from stlplan.scenario import scenario_from_dict
-    from stlplan.verify import verify
-
     doc = {"format": "stlplan.scenario/1", "name": "ib", "bounds": [0, 0, 10, 10], "horizon": 60,
            "goal_radius": 0.3, "epsilon": 0.05, "robots": [{"name": "a", "start": [1, 6, 0], "goal": [9, 6]}],
            "obstacles": [{"type": "box", "center": [5, 5], "size": [0.4, 7]}], "spec": spec}
-    sc = scenario_from_dict(doc)
-    res = make_planner(planner).solve(sc, seed=0, time_limit=30.0)
-    assert res.status == Status.SOLVED, res.message
-    rep = verify(sc, res)
-    assert rep.success and rep.spec_ok, rep.problems
-    assert "monitored only" not in res.message
+    _solve_meeting_spec(doc, planner)

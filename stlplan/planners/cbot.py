@@ -233,7 +233,10 @@ class _Problem:
         self.step_margin = 0.5 * self.lim.v_max * self.dt
         self.obs_need = scenario.epsilon + P.margin + self.step_margin
         # ... and a moving obstacle (World.dynamic_clearance's step) or another robot by its own speed
-        self.v_cons = max((path_speed(c.t, c.xy) for c in constraints.items), default=0.0)
+        v_cons = max((path_speed(c.t, c.xy) for c in constraints.items), default=0.0)
+        # both footprints move between samples: this robot by at most v_max dt, the other by
+        # its plan's fastest speed times dt (at least ours, as before plans are known)
+        self._con_need = self.step_margin + 0.5 * max(self.lim.v_max, v_cons) * self.dt + P.margin
         self.field = CostToGo.for_robot(scenario, robot, margin=P.margin, resolution=P.field_resolution)
         self.half = np.array([self.lim.a_max, self.lim.alpha_max]) * self.ext * self.dt * P.window_scale
         self.cap = 5.0  # clearances above this are all "far": the GPs see them clipped
@@ -254,9 +257,8 @@ class _Problem:
         return self.cons.clearance_grid(X[..., :2], t, self.robot.shape, self.robot.size, dt=self.dt)
 
     def con_need(self) -> float:
-        # both footprints move between samples: this robot by at most v_max dt, the other by
-        # its plan's fastest speed times dt (at least ours, as before plans are known)
-        return self.step_margin + 0.5 * max(self.lim.v_max, self.v_cons) * self.dt + self.P.margin
+        """Clearance a sample needs to the constraints (set in ``__init__``)."""
+        return self._con_need
 
     def objective(self, X: np.ndarray) -> np.ndarray:
         """cBOT's J of rollouts X (B, S, 5) without the smoothness term: cost-to-go of the braking

@@ -342,7 +342,7 @@ def conflict_constraint(scenario: Scenario, c: Conflict, owner: int, plan: LowLe
 
 def _member_rule_conflicts(team: Team, members, plans: dict) -> list[Conflict]:
     """Violations of the spec's pairwise rules among a meta-robot's members."""
-    rules = [ru for ru in team.spec.pairs if ru.i in plans and ru.j in plans and ru.i in members and ru.j in members]
+    rules = [ru for ru in team.spec.pairs if ru.i in members and ru.j in members]
     return rule_conflicts(team.scenario, plans, rules) if rules else []
 
 

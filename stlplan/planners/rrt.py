@@ -127,8 +127,6 @@ class RRTParams:
 
 
 # --------------------------------------------------------------------------- shared problem
-
-
 def _wrap(a):
     return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
 
@@ -152,9 +150,9 @@ class _Problem:
         speeds = [0.0]
         last = [scenario.horizon]
         for ob in scenario.dynamic_obstacles:  # (checked up to the horizon, like the verifier)
-            speeds.append(path_speed(np.asarray(ob.times, float), np.asarray(ob.points, float)))
+            speeds.append(path_speed(ob.times, ob.points))
         for c in self.cons:
-            speeds.append(path_speed(np.asarray(c.t, float), np.asarray(c.xy, float)))
+            speeds.append(path_speed(c.t, c.xy))
             last.append(float(c.t[-1]))
             if math.isfinite(c.t_s):
                 last.append(float(c.t_s))
