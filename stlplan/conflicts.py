@@ -123,7 +123,7 @@ class PairRule:
     """A spec's pairwise requirement: ``pair_clearance(p_i, p_j) > margin`` during ``[t_s, t_e]``.
 
     Built from ``G[a,b](dist_inf(i, j) > d)``, ``G[a,b](dist2(i, j) > d)`` or
-    ``G[a,b](clear(i, j) > d)`` (:func:`stlplan.planners.prioritized.spec_constraints`),
+    ``G[a,b](clear(i, j) > d)`` (:func:`stlplan.planners.spec.spec_constraints`),
     with a margin that makes the footprint clearance imply the distance.
     """
 

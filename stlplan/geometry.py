@@ -14,7 +14,6 @@ All functions take many positions at once, ``P`` shaped (N, 2), and return (N,).
 
 from __future__ import annotations
 
-from functools import lru_cache
 
 import numpy as np
 

@@ -12,7 +12,8 @@ from stlplan.constraints import ConstraintSet
 from stlplan.planners import make_planner, planner_names
 from stlplan.planners.base import LowLevelPlan, LowLevelPlanner, register
 from stlplan.planners.kcbs import conflict_constraint
-from stlplan.planners.prioritized import priority_order, spec_constraints
+from stlplan.planners.prioritized import priority_order
+from stlplan.planners.spec import spec_constraints
 from stlplan.result import Status
 from stlplan.scenario import Robot, Scenario
 from stlplan.verify import verify
@@ -370,7 +371,6 @@ def test_spec_pairwise_distance_is_enforced(planner):
 
 def test_pairwise_rule_margins():
     """The rule's footprint-clearance margin implies the distance for every pair of shapes."""
-    from stlplan.planners.prioritized import spec_constraints
     from stlplan.scenario import scenario_from_dict
 
     def rules(spec, shape_b="box"):

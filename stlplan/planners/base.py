@@ -26,9 +26,10 @@ from typing import Callable
 import numpy as np
 
 from ..constraints import ConstraintSet
-from ..errors import ScenarioError, SolverError, StlplanError
+from ..errors import ScenarioError, StlplanError
 from ..result import Result, Status, Trajectory
 from ..scenario import Robot, Scenario
+from .spec import reach_ok, spec_constraints
 
 __all__ = [
     "Deadline", "LowLevelPlan", "Planner", "LowLevelPlanner", "register", "make_planner",
@@ -229,7 +230,7 @@ class LowLevelPlanner(Planner):
     On a multi-robot scenario, :meth:`solve` plans each robot alone, ignoring
     the others (the result's message says so), dividing the time limit; the
     parts of the scenario's ``spec`` that the multi-robot planners enforce
-    (:func:`stlplan.planners.prioritized.spec_constraints`) are enforced here
+    (:func:`stlplan.planners.spec.spec_constraints`) are enforced here
     too, the rest reported as monitored only.
     """
 
@@ -241,7 +242,6 @@ class LowLevelPlanner(Planner):
         raise NotImplementedError
 
     def _solve(self, scenario: Scenario, *, seed: int, deadline: Deadline) -> Result:
-        from .prioritized import reach_ok, spec_constraints  # (prioritized builds on this module)
 
         spec = spec_constraints(scenario)
         trajs, stats = [], {}

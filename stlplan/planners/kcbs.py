@@ -122,14 +122,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..conflicts import Conflict, common_grid, detect_conflicts, rule_conflicts, select_conflict
+from ..constraints import ConstraintSet
 from ..result import Result, Status
 from ..scenario import Scenario
-from .base import Deadline, LowLevelPlan, Planner, make_planner, register
-from ..constraints import ConstraintSet
+from .base import Deadline, LowLevelPlan, Planner, register
 from .cbot import CBOTPlanner
 from .cbot_group import plan_joint
-from .prioritized import (Team, derive_seed, low_level_for, plan_in_order, priority_order, reach_ok,
-                          trajectory_constraint)
+from .prioritized import Team, derive_seed, low_level_for, plan_in_order, priority_order, trajectory_constraint
+from .spec import reach_ok
 
 __all__ = ["KCBSParams", "KCBSPlanner", "plan_group", "conflict_constraint", "STLcBOT", "KcBOT", "STLRRT", "KRRT"]
 

@@ -245,7 +245,7 @@ class Predicate(Formula):
 
     def __post_init__(self) -> None:
         if isinstance(self.coeffs, (str, bytes)) or not hasattr(self.coeffs, "__iter__"):
-            raise SpecError(f"predicate: coeffs must be a tuple of (Signal, float) pairs")
+            raise SpecError("predicate: coeffs must be a tuple of (Signal, float) pairs")
         merged: dict[Signal, float] = {}
         for term in self.coeffs:
             try:
