@@ -153,6 +153,10 @@ def test_large_teams_turn_cbot_extras_off_unless_asked():
     assert big.warm_wait == 0 and big.connect_dist == 0
     assert low_level_for("cbot", {"connect_dist": 2.0}, 50, 4).params.connect_dist == 2.0
     assert low_level_for("rrt", {}, 50, 4).name == "rrt"
+    pp = low_level_for("cbot", {"lead_weight": 3.0}, 50, 4, {"lead_weight": 4.0, "lookahead_time": 3.0}).params
+    assert pp.lead_weight == 3.0 and pp.lookahead_time == 3.0 and pp.connect_dist == 0
+    assert low_level_for("cbot", {}, 4, 4, {"lookahead_time": 3.0}).params.lookahead_time == 2.0
+    assert low_level_for("rrt", {}, 50, 4, {"lead_weight": 4.0}).name == "rrt"
 
 
 # --------------------------------------------------------------------------- with the test double
@@ -260,6 +264,61 @@ def test_pp_with_the_double_waits_for_higher_priority():
     res = make_planner("ppcbot", low_level="test-straight").solve(sc, seed=0, time_limit=10.0)
     assert res.status == Status.SOLVED
     assert _conflict_free(sc, res)
+
+
+def _team(sc, low="test-straight"):
+    from stlplan.planners.base import Deadline
+    from stlplan.planners.prioritized import Team
+
+    return Team(sc, make_planner(low), Deadline(10.0), 5.0)
+
+
+def test_pp_restart_keeps_the_plans_that_are_still_valid():
+    from stlplan.planners.prioritized import plan_in_order
+
+    sc = _sc([Robot("a", (-2.0, 0.0, 0.0), (2.0, 0.0)), Robot("b", (0.0, -2.0, math.pi / 2), (0.0, 2.0)),
+              Robot("c", (-3.0, 3.0, 0.0), (3.0, 3.0))])
+    team = _team(sc)
+    reuse = {}
+    plans, failed = plan_in_order(team, [0, 1, 2], [[], [], []], seed=0, reuse=reuse)
+    assert failed is None and set(reuse) == {0, 1, 2}
+    calls = team.stats["low_level_calls"]
+    # the same order again: nothing to replan
+    plans2, _ = plan_in_order(team, [0, 1, 2], [[], [], []], seed=1, reuse=reuse)
+    assert team.stats["low_level_calls"] == calls and team.stats["reused"] == 3
+    assert all(plans2[k] is plans[k] for k in range(3))
+    # b first: a's plan (which b waited for) is still valid against b's; c never met either
+    plans3, _ = plan_in_order(team, [1, 0, 2], [[], [], []], seed=2, reuse=reuse)
+    assert team.stats["low_level_calls"] == calls and all(plans3[k] is plans[k] for k in range(3))
+    # a plan that now conflicts with one before it is replanned, and the result is conflict-free
+    t = np.arange(0.0, 4.05, 0.1)
+    S = np.zeros((len(t), 5))
+    S[:, 0] = np.linspace(2.0, -2.0, len(t))  # straight through a's line, at the same time
+    bad = reuse[1] = LowLevelPlan(Status.SOLVED, t, S)
+    plans4, _ = plan_in_order(team, [0, 1, 2], [[], [], []], seed=3, reuse=reuse)
+    assert team.stats["low_level_calls"] == calls + 1
+    assert plans4[1] is not bad and reuse[1] is plans4[1] and plans4[0] is plans[0] and plans4[2] is plans[2]
+    assert detect_conflicts(sc, [plans4[k] for k in range(3)], mode="intersect") == []
+
+
+def test_still_valid_checks_guards_and_pairwise_rules():
+    from stlplan.planners.prioritized import start_guard_constraint, still_valid
+
+    sc = _sc([Robot("a", (-2.0, 0.0, 0.0), (2.0, 0.0)), Robot("b", (0.0, 0.0, 0.0), (0.0, 3.0))],
+             spec="G[0,40](dist_inf(a, b) > 1.5)")
+    team = _team(sc)
+    t = np.arange(0.0, 4.05, 0.1)
+    S = np.zeros((len(t), 5))
+    S[:, 0] = np.linspace(-2.0, 2.0, len(t))
+    a_plan = LowLevelPlan(Status.SOLVED, t, S)
+    guard = start_guard_constraint(sc, 1, 3.0)
+    assert not still_valid(team, 0, a_plan, {}, [guard])  # a drives over b's resting start
+    assert still_valid(team, 0, a_plan, {}, [])
+    tb = np.array([0.0])
+    b_far = LowLevelPlan(Status.SOLVED, tb, np.array([[0.0, 1.0, 0.0, 0.0, 0.0]]))  # 1 m off a's line
+    assert not still_valid(team, 0, a_plan, {1: b_far}, [])  # clear, but within the spec's 1.5 m
+    b_away = LowLevelPlan(Status.SOLVED, tb, np.array([[0.0, 3.0, 0.0, 0.0, 0.0]]))
+    assert still_valid(team, 0, a_plan, {1: b_away}, [])
 
 
 def test_parameters_are_checked_and_policies_run():

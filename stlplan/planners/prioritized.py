@@ -22,8 +22,14 @@ Robots not planned yet
     could not leave its start without entering a neighbour's guard box).
 Restarts
     When a robot fails: if it was not guarded yet, it becomes guarded and the
-    same order is tried again; otherwise a new random order (seeded). At most
-    ``max_restarts`` restarts, within the time limit.
+    same order is tried again; if it was, it moves to the front of the order
+    (``promote``, once per robot); otherwise a new random order (seeded). At most
+    ``max_restarts`` restarts, within the time limit. A restart replans only
+    what it must (``reuse``, default on): a robot keeps its latest plan while
+    that plan is still conflict-free against the robots now before it and
+    clear of the guards, so a guard added for a robot late in the order
+    costs the replans of the few robots that cross that start, not a whole
+    new pass.
 
 The same sequential routine (:func:`plan_in_order`) plans the meta-robots of
 K-CBS (:func:`stlplan.planners.kcbs.plan_group`).
@@ -52,7 +58,8 @@ from .base import Deadline, LowLevelPlan, LowLevelPlanner, Planner, make_planner
 from .spec import reach_ok, spec_constraints
 
 __all__ = ["PPParams", "PrioritizedPlanner", "Team", "plan_in_order",
-           "trajectory_constraint", "rule_constraints", "start_guard_constraint", "derive_seed", "priority_order",
+           "still_valid", "trajectory_constraint", "rule_constraints", "start_guard_constraint", "derive_seed",
+           "priority_order",
            "low_level_for"]
 
 
@@ -123,8 +130,8 @@ class Team:
         cs = ConstraintSet(list(self.spec.avoid[r]) + list(cons), list(self.spec.reach[r]))
         budget = self.call_time if call_time is None else min(call_time, self.call_time)
         low = self.low if wait else self._no_wait()
-        lp = plan_with_visits(low, sc.robots[r], sc, cs, seed=seed, deadline=self.deadline.sub(budget), warm=warm)
         st = self.stats
+        lp = plan_with_visits(low, sc.robots[r], sc, cs, seed=seed, deadline=self.deadline.sub(budget), warm=warm)
         calls, failures = ("soft_calls", "soft_failures") if soft else ("low_level_calls", "low_level_failures")
         st[calls] = st.get(calls, 0) + 1
         v = lp.stats.get("samples", 0)
@@ -170,7 +177,7 @@ def priority_order(scenario: Scenario, members=None, *, quick: bool = False) -> 
 
 
 def plan_in_order(team: Team, order, base_cons, *, seed: int, guarded=frozenset(), start_guard: float = 3.0,
-                  fixed=None):
+                  fixed=None, reuse: dict | None = None):
     """Plan robots one after another, each avoiding those planned before it.
 
     Parameters
@@ -183,6 +190,12 @@ def plan_in_order(team: Team, order, base_cons, *, seed: int, guarded=frozenset(
         ``[0, start_time + start_guard]``.
     fixed : dict robot -> plan of robots outside ``order`` that everyone avoids
         (t_e = inf); K-CBS passes none (its constraints are in ``base_cons``).
+    reuse : dict robot -> plan from an earlier attempt, or None. A robot
+        without base constraints keeps its earlier plan when that plan is
+        still valid here (:func:`still_valid`: conflict-free against every
+        robot before it and against the guards and rules), instead of being
+        replanned; the dict is updated with every new plan, so after a failed
+        attempt it holds the latest plan of every robot planned so far.
 
     Returns
     -------
@@ -197,30 +210,74 @@ def plan_in_order(team: Team, order, base_cons, *, seed: int, guarded=frozenset(
         cons = list(base_cons[r]) + outside
         cons += [trajectory_constraint(sc, q, plans[q]) for q in order[:pos]]
         cons += rule_constraints(team, r, {**fixed, **plans})
-        cons += [start_guard_constraint(sc, q, start_guard) for q in order[pos + 1:] if q in guarded]
+        guards = [start_guard_constraint(sc, q, start_guard) for q in order[pos + 1:] if q in guarded]
+        cons += guards
+        old = reuse.get(r) if reuse is not None and not base_cons[r] else None
+        if old is not None and still_valid(team, r, old, {**fixed, **plans}, guards):
+            plans[r] = old
+            team.stats["reused"] = team.stats.get("reused", 0) + 1
+            continue
         lp = team.plan(r, cons, derive_seed(seed, r))
         if not lp:
             return None, r
         plans[r] = lp
+        if reuse is not None:
+            reuse[r] = lp
     return plans, None
+
+
+def still_valid(team: Team, r: int, plan: LowLevelPlan, before: dict, guards) -> bool:
+    """Whether robot ``r``'s ``plan`` meets what :func:`plan_in_order` would plan it against.
+
+    Exactly (between samples too) conflict-free, in the K-CBS sense
+    (footprints grown by epsilon, touching counts), with every plan of
+    ``before``, and the spec's pairwise rules with them met; clear of the
+    ``guards`` (start footprints) at its samples."""
+    sc = team.scenario
+    if before:
+        idx = [r] + list(before)
+        trajs = [(np.asarray(plan.t, float), np.asarray(plan.xy, float))]
+        trajs += [(np.asarray(before[q].t, float), np.asarray(before[q].xy, float)) for q in idx[1:]]
+        full = [(np.zeros(1), sc.robots[k].start_xy[None]) for k in range(len(sc.robots))]
+        for k, tr in zip(idx, trajs):
+            full[k] = tr
+        if detect_conflicts(sc, full, mode="intersect", robots=idx, involving=[r]):
+            return False
+        rules = [ru for ru in team.spec.pairs if r in (ru.i, ru.j) and (ru.j if ru.i == r else ru.i) in before]
+        if rules and rule_conflicts(sc, full, rules):
+            return False
+    if guards:
+        rob = sc.robots[r]
+        cl = ConstraintSet(list(guards)).clearance_grid(np.asarray(plan.xy, float)[None], np.asarray(plan.t, float),
+                                                        rob.shape, rob.size)
+        if np.min(cl) <= 0.0:
+            return False
+    return True
 
 
 #: cBOT parameters switched off for teams larger than ``small_team`` (unless set explicitly).
 LARGE_TEAM_LOW_LEVEL = {"connect_dist": 0.0, "warm_wait": 0.0}
 
+#: What prioritized planning changes besides, for teams larger than ``small_team``: cBOT tracks its
+#: space-time lead harder and looks further ahead (bench/RESULTS.md, "Prioritized planning in crowds").
+PP_LARGE_TEAM_LOW_LEVEL = {"lead_weight": 4.0, "lookahead_time": 3.0}
 
-def low_level_for(name: str, params: dict, n_robots: int, small_team: int) -> LowLevelPlanner:
+
+def low_level_for(name: str, params: dict, n_robots: int, small_team: int,
+                  large_team: dict | None = None) -> LowLevelPlanner:
     """The low-level planner of a multi-robot solve.
 
     For teams of more than ``small_team`` robots cBOT's goal connection and
-    waiting replans are off (``LARGE_TEAM_LOW_LEVEL``) unless ``params`` sets
-    them: on the indoor lab (3 robots) they cut STLcBOT from ~120 ms and
-    12.5 m to ~40 ms and 11.0 m, while in 30-robot cross-halls they turned
-    13-20 s solves into timeouts (bench/RESULTS.md).
+    waiting replans are off (``LARGE_TEAM_LOW_LEVEL``), and the values of
+    ``large_team`` are set, unless ``params`` sets them: on the indoor lab (3
+    robots) connection and waiting cut STLcBOT from ~120 ms and 12.5 m to
+    ~40 ms and 11.0 m, while in 30-robot cross-halls they turned 13-20 s
+    solves into timeouts (bench/RESULTS.md).
     """
     low = make_planner(name, **params)
     if n_robots > small_team:
-        low = with_params_off(low, {k: v for k, v in LARGE_TEAM_LOW_LEVEL.items() if k not in params})
+        values = {**LARGE_TEAM_LOW_LEVEL, **(large_team or {})}
+        low = with_params_off(low, {k: v for k, v in values.items() if k not in params})
     return low
 
 
@@ -259,6 +316,23 @@ class PPParams:
     small_team : int
         Teams of more than this many robots plan with cBOT's goal connection
         and waiting replans off (:func:`low_level_for`).
+    large_team_low_level : dict
+        Low-level parameters set for those teams too (unless
+        ``low_level_params`` sets them; keys the low level does not have are
+        ignored): by default cBOT's ``lead_weight`` 4 and ``lookahead_time``
+        3 s (``PP_LARGE_TEAM_LOW_LEVEL``). Measured (bench/RESULTS.md): on the
+        hardest robot of a 50-robot cross-hall 7 of 8 seeds planned it within
+        3 s instead of 1 of 8; PPcBOT at 30-50 robots 1.3-2.4x faster. K-CBS
+        keeps cBOT's defaults (mixed there: faster on 4 of 17 cases, slower
+        on 3, within the noise on the rest).
+    reuse : bool
+        A restart keeps each robot's latest plan while it is still valid
+        against the robots now before it and the guards
+        (:func:`plan_in_order`'s ``reuse``) instead of replanning every robot.
+    promote : bool
+        A guarded robot that fails again moves to the front of the order
+        (once per robot; then random orders), which keeps most other plans
+        valid for ``reuse``; off: a new random order at once.
     """
 
     low_level: str = "cbot"
@@ -268,6 +342,9 @@ class PPParams:
     start_guard: float = 3.0
     quick_order_below: float = 2.0
     small_team: int = 4
+    large_team_low_level: dict = field(default_factory=lambda: dict(PP_LARGE_TEAM_LOW_LEVEL))
+    reuse: bool = True
+    promote: bool = True
 
 
 class PrioritizedPlanner(Planner):
@@ -277,7 +354,8 @@ class PrioritizedPlanner(Planner):
 
     def _solve(self, scenario: Scenario, *, seed: int, deadline: Deadline) -> Result:
         P: PPParams = self.params
-        low = low_level_for(P.low_level, P.low_level_params, len(scenario.robots), P.small_team)
+        low = low_level_for(P.low_level, P.low_level_params, len(scenario.robots), P.small_team,
+                            P.large_team_low_level)
         team = Team(scenario, low, deadline, P.low_level_time)
         N = len(scenario.robots)
         rng = np.random.default_rng(derive_seed(seed, 0x5050))
@@ -286,12 +364,14 @@ class PrioritizedPlanner(Planner):
         base = [[] for _ in range(N)]
         restarts = 0
         last = ""
+        reuse = {} if P.reuse else None
+        promoted: set[int] = set()
         while True:
             if deadline.expired():
                 return team.result(self.name, None, Status.TIMEOUT, "time limit reached" + last,
                                    {"restarts": restarts})
             plans, failed = plan_in_order(team, order, base, seed=derive_seed(seed, restarts), guarded=guarded,
-                                          start_guard=P.start_guard)
+                                          start_guard=P.start_guard, reuse=reuse)
             if plans is not None:
                 full = [plans[k] for k in range(N)]
                 left = detect_conflicts(scenario, full, mode="intersect") + rule_conflicts(scenario, full,
@@ -310,6 +390,9 @@ class PrioritizedPlanner(Planner):
             restarts += 1
             if failed not in guarded:
                 guarded.add(failed)
+            elif P.promote and failed not in promoted:
+                promoted.add(failed)
+                order = [failed] + [k for k in order if k != failed]
             else:
                 order = [int(k) for k in rng.permutation(N)]
 
