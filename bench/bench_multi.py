@@ -214,13 +214,19 @@ def main(argv=None):
                     help="per environment and planner, skip the larger team sizes once every seed of a size failed "
                          "(recorded as not_run)")
     ap.add_argument("--out", default="bench/out/multi.jsonl",
-                    help="records file; --table/--plot accept several, comma-separated")
+                    help="records file; --table/--pivot/--plot accept several, comma-separated "
+                         "(a later file's record of a run replaces an earlier one)")
     ap.add_argument("--table", action="store_true", help="print the table of the records in --out and exit")
     ap.add_argument("--pivot", action="store_true", help="print one planners x sizes table per environment and exit")
     ap.add_argument("--plot", default=None, help="draw the figure of the records in --out to this file and exit")
     a = ap.parse_args(argv)
     if a.table or a.plot or a.pivot:
-        recs = [r for path in a.out.split(",") for r in load(path)]
+        # a record of a later file replaces the same run (env, n, seed, planner) of an earlier one
+        by_run = {}
+        for path in a.out.split(","):
+            for r in load(path):
+                by_run[(r["env"], r["n"], r["seed"], r["planner"])] = r
+        recs = list(by_run.values())
         if a.table:
             print(table(recs))
         if a.pivot:

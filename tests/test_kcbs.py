@@ -153,10 +153,6 @@ def test_large_teams_turn_cbot_extras_off_unless_asked():
     assert big.warm_wait == 0 and big.connect_dist == 0
     assert low_level_for("cbot", {"connect_dist": 2.0}, 50, 4).params.connect_dist == 2.0
     assert low_level_for("rrt", {}, 50, 4).name == "rrt"
-    pp = low_level_for("cbot", {"lead_weight": 3.0}, 50, 4, {"lead_weight": 4.0, "lookahead_time": 3.0}).params
-    assert pp.lead_weight == 3.0 and pp.lookahead_time == 3.0 and pp.connect_dist == 0
-    assert low_level_for("cbot", {}, 4, 4, {"lookahead_time": 3.0}).params.lookahead_time == 2.0
-    assert low_level_for("rrt", {}, 50, 4, {"lead_weight": 4.0}).name == "rrt"
 
 
 # --------------------------------------------------------------------------- with the test double

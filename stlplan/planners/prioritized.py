@@ -258,26 +258,18 @@ def still_valid(team: Team, r: int, plan: LowLevelPlan, before: dict, guards) ->
 #: cBOT parameters switched off for teams larger than ``small_team`` (unless set explicitly).
 LARGE_TEAM_LOW_LEVEL = {"connect_dist": 0.0, "warm_wait": 0.0}
 
-#: What prioritized planning changes besides, for teams larger than ``small_team``: cBOT tracks its
-#: space-time lead harder and looks further ahead (bench/RESULTS.md, "Prioritized planning in crowds").
-PP_LARGE_TEAM_LOW_LEVEL = {"lead_weight": 4.0, "lookahead_time": 3.0}
-
-
-def low_level_for(name: str, params: dict, n_robots: int, small_team: int,
-                  large_team: dict | None = None) -> LowLevelPlanner:
+def low_level_for(name: str, params: dict, n_robots: int, small_team: int) -> LowLevelPlanner:
     """The low-level planner of a multi-robot solve.
 
     For teams of more than ``small_team`` robots cBOT's goal connection and
-    waiting replans are off (``LARGE_TEAM_LOW_LEVEL``), and the values of
-    ``large_team`` are set, unless ``params`` sets them: on the indoor lab (3
-    robots) connection and waiting cut STLcBOT from ~120 ms and 12.5 m to
-    ~40 ms and 11.0 m, while in 30-robot cross-halls they turned 13-20 s
-    solves into timeouts (bench/RESULTS.md).
+    waiting replans are off (``LARGE_TEAM_LOW_LEVEL``) unless ``params`` sets
+    them: on the indoor lab (3 robots) they cut STLcBOT from ~120 ms and
+    12.5 m to ~40 ms and 11.0 m, while in 30-robot cross-halls they turned
+    13-20 s solves into timeouts (bench/RESULTS.md).
     """
     low = make_planner(name, **params)
     if n_robots > small_team:
-        values = {**LARGE_TEAM_LOW_LEVEL, **(large_team or {})}
-        low = with_params_off(low, {k: v for k, v in values.items() if k not in params})
+        low = with_params_off(low, {k: v for k, v in LARGE_TEAM_LOW_LEVEL.items() if k not in params})
     return low
 
 
@@ -316,15 +308,6 @@ class PPParams:
     small_team : int
         Teams of more than this many robots plan with cBOT's goal connection
         and waiting replans off (:func:`low_level_for`).
-    large_team_low_level : dict
-        Low-level parameters set for those teams too (unless
-        ``low_level_params`` sets them; keys the low level does not have are
-        ignored): by default cBOT's ``lead_weight`` 4 and ``lookahead_time``
-        3 s (``PP_LARGE_TEAM_LOW_LEVEL``). Measured (bench/RESULTS.md): on the
-        hardest robot of a 50-robot cross-hall 7 of 8 seeds planned it within
-        3 s instead of 1 of 8; PPcBOT at 30-50 robots 1.3-2.4x faster. K-CBS
-        keeps cBOT's defaults (mixed there: faster on 4 of 17 cases, slower
-        on 3, within the noise on the rest).
     reuse : bool
         A restart keeps each robot's latest plan while it is still valid
         against the robots now before it and the guards
@@ -342,7 +325,6 @@ class PPParams:
     start_guard: float = 3.0
     quick_order_below: float = 2.0
     small_team: int = 4
-    large_team_low_level: dict = field(default_factory=lambda: dict(PP_LARGE_TEAM_LOW_LEVEL))
     reuse: bool = True
     promote: bool = True
 
@@ -354,8 +336,7 @@ class PrioritizedPlanner(Planner):
 
     def _solve(self, scenario: Scenario, *, seed: int, deadline: Deadline) -> Result:
         P: PPParams = self.params
-        low = low_level_for(P.low_level, P.low_level_params, len(scenario.robots), P.small_team,
-                            P.large_team_low_level)
+        low = low_level_for(P.low_level, P.low_level_params, len(scenario.robots), P.small_team)
         team = Team(scenario, low, deadline, P.low_level_time)
         N = len(scenario.robots)
         rng = np.random.default_rng(derive_seed(seed, 0x5050))
