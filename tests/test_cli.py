@@ -220,6 +220,12 @@ def test_solve_solved_and_failed(capsys, files, fake_planners):
 @pytest.mark.parametrize("extra,needle", [(["-p", "no_such_planner"], "unknown 'no_such_planner'"),
                                           (["-p", "_test_fail", "--param", "bogus=1"], "unknown parameter 'bogus'"),
                                           (["-p", "_test_fail", "--param", "effort"], "expected key=value"),
+                                          (["-p", "_test_fail", "--param", "effort=lots"],
+                                           "parameter 'effort' must be int, got 'lots'"),
+                                          (["-p", "cbot", "--param", "window_scale=true"],
+                                           "parameter 'window_scale' must be float, got True"),
+                                          (["-p", "ppcbot", "--param", "reuse=maybe"],
+                                           "parameter 'reuse' must be bool, got 'maybe'"),
                                           (["-p", "_test_fail", "--time-limit", "0"], "--time-limit")])
 def test_solve_bad_input_writes_nothing(capsys, files, fake_planners, extra, needle):
     before = {p.name for p in files.iterdir()}

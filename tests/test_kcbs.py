@@ -322,6 +322,14 @@ def test_parameters_are_checked_and_policies_run():
                 {"avoid": "x"}):
         with pytest.raises(ValueError):
             make_planner("stlcbot", **bad)
+    # values must have their field's type (ints count as floats, numpy numbers as numbers; bools are not numbers)
+    for bad in ({"merge_bound": 2.5}, {"focal_weight": "1.2"}, {"lazy_children": "yes"}, {"merge_bound": True},
+                {"tree_time": "10"}, {"low_level_params": [1]}):
+        with pytest.raises(ValueError, match="must be"):
+            make_planner("stlcbot", **bad)
+    p = make_planner("stlcbot", focal_weight=2, merge_bound=np.int64(3), tree_time=None, pad_steps=4).params
+    assert p.focal_weight == 2 and p.merge_bound == 3 and p.tree_time is None
+    assert make_planner("stlcbot", tree_time=np.float64(5.0)).params.tree_time == 5.0
     sc = _cross()
     for kw in ({"conflict_order": "earliest"}, {"restart_on": "failure"}, {"focal_weight": 1.0},
                {"lazy_children": False}, {"avoid": "root"}, {"avoid": "all"}, {"avoid": "conflicts"}):

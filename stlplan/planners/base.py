@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 import time
 import traceback
 from dataclasses import dataclass, field
@@ -88,6 +89,22 @@ class LowLevelPlan:
         return float(self.t[-1])
 
 
+_PARAM_TYPES = {"bool": (bool, np.bool_), "int": (numbers.Integral,), "float": (numbers.Real,), "str": (str,),
+                "dict": (dict,), "None": (type(None),)}
+
+
+def _check_param(planner: str, key: str, annotation, value) -> None:
+    """A parameter override must have its field's type (``float`` takes ints; ``bool`` is not a number)."""
+    text = annotation.__name__ if isinstance(annotation, type) else str(annotation)
+    names = [a.strip() for a in text.split("|")]
+    if not all(n in _PARAM_TYPES for n in names):
+        return  # an annotation this check does not know: left to the planner
+    ok = any(isinstance(value, t) and not (isinstance(value, (bool, np.bool_)) and n in ("int", "float"))
+             for n in names for t in _PARAM_TYPES[n])
+    if not ok:
+        raise ValueError(f"{planner}: parameter {key!r} must be {' or '.join(names)}, got {value!r}")
+
+
 class Planner:
     """Base class: subclasses implement :meth:`_solve` and are registered by name."""
 
@@ -98,10 +115,11 @@ class Planner:
         if params is None:
             params = self.Params() if self.Params is not None else None
         if overrides:
-            fields = {f.name for f in dataclasses.fields(self.Params)}
-            for k in overrides:
+            fields = {f.name: f for f in dataclasses.fields(self.Params)}
+            for k, v in overrides.items():
                 if k not in fields:
                     raise ValueError(f"{self.name}: unknown parameter {k!r} (known: {', '.join(sorted(fields))})")
+                _check_param(self.name, k, fields[k].type, v)
             params = dataclasses.replace(params, **overrides)
         self.params = params
 
