@@ -33,7 +33,7 @@ from ..scenario import Robot, Scenario
 from .spec import reach_ok, spec_constraints
 
 __all__ = [
-    "Deadline", "LowLevelPlan", "Planner", "LowLevelPlanner", "register", "make_planner",
+    "Deadline", "LowLevelPlan", "Planner", "LowLevelPlanner", "register", "make_planner", "meets_reach",
     "planner_names", "planner_info", "trajectory_metrics", "finish_result", "warm_up",
 ]
 
@@ -182,6 +182,13 @@ def _variant(scenario: Scenario, goal_radius: float, horizon: float) -> Scenario
     return v
 
 
+def meets_reach(lp: LowLevelPlan, reach) -> LowLevelPlan:
+    """``lp``, or a failed plan when it is a plan that misses one of the ReachBy constraints ``reach``."""
+    if lp and reach and not reach_ok(lp, reach):
+        return LowLevelPlan(Status.FAILED, stats=lp.stats, message="plan misses a reach-by deadline of the spec")
+    return lp
+
+
 def plan_with_visits(low: "LowLevelPlanner", robot: Robot, scenario: Scenario, constraints: ConstraintSet, *,
                      seed: int = 0, deadline: "Deadline | float | None" = None,
                      warm: LowLevelPlan | None = None) -> LowLevelPlan:
@@ -260,16 +267,14 @@ class LowLevelPlanner(Planner):
         raise NotImplementedError
 
     def _solve(self, scenario: Scenario, *, seed: int, deadline: Deadline) -> Result:
-
         spec = spec_constraints(scenario)
         trajs, stats = [], {}
         n = len(scenario.robots)
         for i, r in enumerate(scenario.robots):
             share = deadline.sub(deadline.remaining() / (n - i))
             cs = ConstraintSet(list(spec.avoid[i]), list(spec.reach[i]))
-            lp = plan_with_visits(self, r, scenario, cs, seed=seed + 7919 * i, deadline=share)
-            if lp and spec.reach[i] and not reach_ok(lp, spec.reach[i]):
-                lp = LowLevelPlan(Status.FAILED, stats=lp.stats, message="plan misses a reach-by deadline of the spec")
+            lp = meets_reach(plan_with_visits(self, r, scenario, cs, seed=seed + 7919 * i, deadline=share),
+                             spec.reach[i])
             for k, v in lp.stats.items():
                 if isinstance(v, (int, float)):
                     stats[k] = stats.get(k, 0) + v

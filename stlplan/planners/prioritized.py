@@ -54,13 +54,12 @@ from ..constraints import ConstraintSet, MovingFootprint
 from ..geometry import shortest_path_length
 from ..result import Result, Status, Trajectory
 from ..scenario import Scenario
-from .base import Deadline, LowLevelPlan, LowLevelPlanner, Planner, make_planner, plan_with_visits, register
-from .spec import reach_ok, spec_constraints
+from .base import (Deadline, LowLevelPlan, LowLevelPlanner, Planner, make_planner, meets_reach, plan_with_visits,
+                   register)
+from .spec import spec_constraints
 
-__all__ = ["PPParams", "PrioritizedPlanner", "Team", "plan_in_order",
-           "still_valid", "trajectory_constraint", "rule_constraints", "start_guard_constraint", "derive_seed",
-           "priority_order",
-           "low_level_for"]
+__all__ = ["PPParams", "PrioritizedPlanner", "Team", "plan_in_order", "still_valid", "trajectory_constraint",
+           "rule_constraints", "start_guard_constraint", "derive_seed", "priority_order", "low_level_for"]
 
 
 # --------------------------------------------------------------------------- seeds
@@ -139,8 +138,7 @@ class Team:
         # tree growth: 'expansions' where the planner counts them, else the nodes it added
         v = lp.stats.get("expansions", lp.stats.get("tree_nodes", 1) - 1)
         st["expansions"] += v if isinstance(v, (int, float)) else 0
-        if lp and self.spec.reach[r] and not reach_ok(lp, self.spec.reach[r]):
-            lp = LowLevelPlan(Status.FAILED, stats=lp.stats, message="plan misses a reach-by deadline of the spec")
+        lp = meets_reach(lp, self.spec.reach[r])
         if not lp:
             st[failures] = st.get(failures, 0) + 1
         return lp
@@ -209,11 +207,12 @@ def plan_in_order(team: Team, order, base_cons, *, seed: int, guarded=frozenset(
     for pos, r in enumerate(order):
         cons = list(base_cons[r]) + outside
         cons += [trajectory_constraint(sc, q, plans[q]) for q in order[:pos]]
-        cons += rule_constraints(team, r, {**fixed, **plans})
+        before = {**fixed, **plans}
+        cons += rule_constraints(team, r, before)
         guards = [start_guard_constraint(sc, q, start_guard) for q in order[pos + 1:] if q in guarded]
         cons += guards
         old = reuse.get(r) if reuse is not None and not base_cons[r] else None
-        if old is not None and still_valid(team, r, old, {**fixed, **plans}, guards):
+        if old is not None and still_valid(team, r, old, before, guards):
             plans[r] = old
             team.stats["reused"] = team.stats.get("reused", 0) + 1
             continue
@@ -235,13 +234,10 @@ def still_valid(team: Team, r: int, plan: LowLevelPlan, before: dict, guards) ->
     ``guards`` (start footprints) at its samples."""
     sc = team.scenario
     if before:
-        idx = [r] + list(before)
-        trajs = [(np.asarray(plan.t, float), np.asarray(plan.xy, float))]
-        trajs += [(np.asarray(before[q].t, float), np.asarray(before[q].xy, float)) for q in idx[1:]]
-        full = [(np.zeros(1), sc.robots[k].start_xy[None]) for k in range(len(sc.robots))]
-        for k, tr in zip(idx, trajs):
-            full[k] = tr
-        if detect_conflicts(sc, full, mode="intersect", robots=idx, involving=[r]):
+        # robots outside the check stand at their starts (detect_conflicts wants one trajectory per robot)
+        mine = {**before, r: plan}
+        full = [mine[k] if k in mine else (np.zeros(1), rob.start_xy[None]) for k, rob in enumerate(sc.robots)]
+        if detect_conflicts(sc, full, mode="intersect", robots=[r, *before], involving=[r]):
             return False
         rules = [ru for ru in team.spec.pairs if r in (ru.i, ru.j) and (ru.j if ru.i == r else ru.i) in before]
         if rules and rule_conflicts(sc, full, rules):
@@ -257,6 +253,7 @@ def still_valid(team: Team, r: int, plan: LowLevelPlan, before: dict, guards) ->
 
 #: cBOT parameters switched off for teams larger than ``small_team`` (unless set explicitly).
 LARGE_TEAM_LOW_LEVEL = {"connect_dist": 0.0, "warm_wait": 0.0}
+
 
 def low_level_for(name: str, params: dict, n_robots: int, small_team: int) -> LowLevelPlanner:
     """The low-level planner of a multi-robot solve.
