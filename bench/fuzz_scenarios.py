@@ -26,6 +26,7 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import time
 import traceback
@@ -111,7 +112,10 @@ def main(argv=None) -> int:
     ap.add_argument("--planners", default=",".join(PLANNERS))
     ap.add_argument("--time-limit", type=float, default=4.0)
     ap.add_argument("--large", action="store_true", help="4-12 robots on 8-20 m maps")
+    ap.add_argument("--params", default="{}", help="JSON dict of parameters for every planner, e.g. "
+                    "'{\"low_level_params\": {\"crowd_min\": 1}}' (cBOT's crowd settings in every call)")
     a = ap.parse_args(argv)
+    params = json.loads(a.params)
     k0, k1 = map(int, a.seeds.split("-"))
     planners = a.planners.split(",")
     warm_up()
@@ -130,7 +134,7 @@ def main(argv=None) -> int:
             t0 = time.perf_counter()
             try:
                 with single_threaded_blas():
-                    res = make_planner(p).solve(sc, seed=k, time_limit=a.time_limit)
+                    res = make_planner(p, **params).solve(sc, seed=k, time_limit=a.time_limit)
                 rep = verify(sc, res)
             except Exception as e:  # a defect: planners and verifier must not raise
                 defects += 1

@@ -25,6 +25,28 @@ once per constraint set, so the first lead of a low-level call over 30 m
 with 35 constraints costs about 15-35 ms and every further one (from
 another node of the same search) a few ms.
 
+That walk gives the *early* lead: it advances wherever it can, and when an
+oncoming robot takes the cell it pressed into it steps back and forth. Two
+options make leads a unicycle can follow (``omega_max`` = 0.7 rad/s: a
+half-turn takes 4.5 s, and it has no reverse gear):
+
+* ``shape="short"``: the walk with the fewest moves (a move to any of the 8
+  neighbours costs 1, staying 0) among those that reach the goal at the
+  earliest layer, or up to ``slack`` seconds later. The *tube* (cells of
+  each layer from which the goal is still reachable in time) comes from a
+  boolean backward sweep; the moves to go from a min-plus backward sweep
+  over the tube's bounding box of each layer (:func:`_shortest_walk`); the
+  forward walk keeps its direction on ties. It waits instead of dithering.
+* ``retreat``: a move may raise the cost-to-go by at most that many metres
+  (sideways is fine, backing off is not). Such a lead is used when it
+  arrives at most ``retreat_wait`` seconds after the unrestricted one
+  (whose sweep comes first and bounds it), else the unrestricted one:
+  backing into a pocket is sometimes the only way.
+
+In calls of a 50-robot cross-hall (35-48 constraints) a short,
+non-retreating lead costs about 6-20 ms (the early one about 6 ms); cBOT
+uses it in crowded calls only (``CBOTParams.crowd``).
+
 The lead is optimistic (it ignores the unicycle's turning and acceleration
 limits and checks only at layer instants), so it is a *cost*, never a
 constraint: cBOT adds ``track_weight * ||p - lead(t)||`` to its objective,
@@ -92,7 +114,8 @@ class SpaceTimeLead:
     @classmethod
     def build(cls, scenario: Scenario, robot: Robot, cons: ConstraintSet, p0, t0: float, *,
               field: CostToGo, need: float, v_max: float, margin: float = 0.0, h: float = 0.2,
-              tau: float = 0.25, hold: float = 0.0, horizon: float | None = None) -> "SpaceTimeLead | None":
+              tau: float = 0.25, hold: float = 0.0, horizon: float | None = None, shape: str = "early",
+              slack: float = 0.0, retreat: float = math.inf, retreat_wait: float = 10.0) -> "SpaceTimeLead | None":
         """Forward reachability from ``p0`` at ``t0`` to the goal (module docstring).
 
         ``need``: clearance the parked robot needs to constraints (as the
@@ -100,73 +123,144 @@ class SpaceTimeLead:
         the walk back; ``hold``: seconds the lead stays in the start cell
         (a unicycle at rest must turn and speed up before it can follow),
         dropped when no lead exists with it.
+        ``shape``: ``"early"`` (walk back from the goal, each step to the
+        predecessor nearest the goal: the lead advances as early as it can)
+        or ``"short"`` (the walk with the fewest moves, arriving up to
+        ``slack`` seconds after the earliest arrival: it waits instead of
+        advancing into a spot it must leave again).
+        ``retreat``: a move may raise the cost-to-go by at most this much (m)
+        (a lead that does not back off, which a unicycle without reverse
+        gear can follow); such a lead is used when it arrives at most
+        ``retreat_wait`` seconds after the unrestricted one, else the
+        unrestricted lead.
         Layers sit at the absolute times ``m tau``; the blocked cells of each
         layer are computed once per constraint set (cached on it), so leads
         from other nodes of the same search cost only their sweep.
         """
         horizon = scenario.horizon if horizon is None else horizon
         grid = _LayerGrid.of(scenario, robot, cons, need, v_max, margin, h, tau, horizon, field)
-        goal = robot.goal_xy
         t_park = grid.park_from(t0)
         if not math.isfinite(t_park) or t_park > horizon:
             return None
-        nx, ny = grid.free.shape
-        si, sj = grid.cell(p0)
-        gi, gj = grid.cell(goal)
+        start, goal = grid.cell(p0), grid.cell(robot.goal_xy)
         m0 = int(math.ceil(t0 / tau - 1e-9))
-        M = grid.M
-        if M <= m0:
+        if grid.M <= m0:
             return None
-        layers = []
-        R = np.zeros((nx, ny), bool)
-        R[si, sj] = True
-        layers.append(R)
-        arrive = -1
-        m_hold = m0 + int(math.floor(hold / tau + 1e-9))
-        for m in range(m0 + 1, M + 1):
-            blocked = grid.blocked(m)
-            if m <= m_hold:  # holding at the start, unless the start is taken
-                Rh = R if blocked is None else R & ~blocked
-                if Rh.any():
-                    layers.append(Rh)
-                    R = Rh
-                    continue
-            R = _dilate(R) & grid.free
-            if blocked is not None:
-                R &= ~blocked
-            if not R.any():
+        extra = int(round(slack / tau)) if shape == "short" else 0
+        sweep = None
+        for hh in ((hold, 0.0) if hold > 0.0 else (0.0,)):  # holding may be what made it impossible
+            sweep = grid.sweep(start, goal, m0, grid.M, hh, t_park, _dilate, extra)
+            if sweep is not None:
                 break
-            layers.append(R)
-            if R[gi, gj] and m * tau >= t_park - 1e-9:
-                arrive = m
-                break
-        if arrive < 0:
-            if hold > 0.0:  # holding may be what made it impossible: try leaving at once
-                return cls.build(scenario, robot, cons, p0, t0, field=field, need=need, v_max=v_max, margin=margin,
-                                 h=h, tau=tau, hold=0.0, horizon=horizon)
+        if sweep is None:
             return None
-        # walk back: the predecessor (3 x 3 neighbourhood, stay included) nearest the goal by cost-to-go
-        F = grid.F
-        path = [(gi, gj)]
-        i, j = gi, gj
-        for k in range(len(layers) - 2, -1, -1):
-            L = layers[k]
-            i0, i1, j0, j1 = max(0, i - 1), min(nx, i + 2), max(0, j - 1), min(ny, j + 2)
-            sub = L[i0:i1, j0:j1]
-            if not sub.any():  # cannot happen: layer k+1 was dilated from layer k
-                return None
-            cost = np.where(sub, F[i0:i1, j0:j1], np.inf)
-            if sub[i - i0, j - j0]:
-                cost[i - i0, j - j0] -= 1e-3 * h  # ties: stay
-            a, b = np.unravel_index(int(np.argmin(cost)), cost.shape)
-            i, j = i0 + int(a), j0 + int(b)
-            path.append((i, j))
-        path = np.array(path[::-1])
+        allow = grid.allow(retreat)
+        if allow is not None:
+            cap = min(grid.M, sweep[1] + int(math.ceil(retreat_wait / tau)))
+            for hh in ((hold, 0.0) if hold > 0.0 else (0.0,)):
+                kept = grid.sweep(start, goal, m0, cap, hh, t_park, lambda X: _grow(X, allow), extra)
+                if kept is not None:
+                    sweep = kept
+                    break
+            else:
+                allow = None
+        layers, arrive = sweep
+        if shape == "short":
+            path = _shortest_walk(layers, start, goal, allow)
+        else:
+            path = grid.walk_back(layers, goal, allow)
         xy = np.column_stack([grid.gx[path[:, 0]], grid.gy[path[:, 1]]])
         xy[0] = np.asarray(p0, float)
-        xy[-1] = goal
-        t = np.r_[t0, tau * np.arange(m0 + 1, arrive + 1)]
+        xy[-1] = robot.goal_xy
+        t = np.r_[t0, tau * np.arange(m0 + 1, m0 + len(layers))]
         return cls(t, xy, float(t[-1]))
+
+
+_STEPS = [(di, dj) for di in (-1, 0, 1) for dj in (-1, 0, 1)]
+
+
+def _grow(mask: np.ndarray, allow: dict) -> np.ndarray:
+    """One layer's moves: stay, or step s from the cells where ``allow[s]`` permits it."""
+    nx, ny = mask.shape
+    out = mask.copy()
+    for (di, dj), A in allow.items():
+        src = mask & A
+        out[max(0, di):nx + min(0, di), max(0, dj):ny + min(0, dj)] |= \
+            src[max(0, -di):nx - max(0, di), max(0, -dj):ny - max(0, dj)]
+    return out
+
+
+def _min3(A: np.ndarray) -> np.ndarray:
+    """3 x 3 minimum filter (edges: the cells that exist), by slicing."""
+    B = A.copy()
+    np.minimum(B[1:], A[:-1], out=B[1:])
+    np.minimum(B[:-1], A[1:], out=B[:-1])
+    C = B.copy()
+    np.minimum(C[:, 1:], B[:, :-1], out=C[:, 1:])
+    np.minimum(C[:, :-1], B[:, 1:], out=C[:, :-1])
+    return C
+
+
+def _shortest_walk(layers, start, goal, allow=None) -> np.ndarray:
+    """A walk (one cell per layer) from ``start`` in the first layer to ``goal`` in the last with the fewest moves.
+
+    A move goes to one of the 8 neighbours (one cell, inf-norm) and costs 1; staying costs 0; every cell of
+    the walk lies in its layer's set. The tube (cells of each layer that reach the goal in time) comes from a
+    boolean backward sweep; the number of moves to go is then a backward min-plus sweep over the tube's
+    bounding box of each layer; the forward walk takes, among the optimal moves (staying included), an
+    allowed one (``allow``) that keeps the last direction, else the first allowed one of ``_STEPS``, else any."""
+    nx, ny = layers[0].shape
+    n = len(layers)
+    # the tube and its boxes, each layer's computed on the next layer's box grown by one cell
+    big = np.float32(1e9)
+    D = [None] * n  # per layer: (i0, i1, j0, j1, moves to go on that box, big outside the tube)
+    D[-1] = (goal[0], goal[0] + 1, goal[1], goal[1] + 1, np.zeros((1, 1), np.float32))
+    Tn = np.ones((1, 1), bool)  # the next layer's tube on its box
+    for k in range(n - 2, -1, -1):
+        p0, p1, q0, q1, V = D[k + 1]
+        a0, a1, b0, b1 = max(0, p0 - 1), min(nx, p1 + 1), max(0, q0 - 1), min(ny, q1 + 1)
+        G = np.zeros((a1 - a0, b1 - b0), bool)
+        G[p0 - a0:p1 - a0, q0 - b0:q1 - b0] = Tn
+        T = _dilate(G) & layers[k][a0:a1, b0:b1]
+        ii = np.flatnonzero(T.any(axis=1))
+        jj = np.flatnonzero(T.any(axis=0))
+        if not len(ii):  # cannot happen: every layer's set was grown from the one before
+            return np.array([start] * n)
+        i0, i1, j0, j1 = a0 + int(ii[0]), a0 + int(ii[-1]) + 1, b0 + int(jj[0]), b0 + int(jj[-1]) + 1
+        W = np.full((a1 - a0, b1 - b0), big, np.float32)
+        W[p0 - a0:p1 - a0, q0 - b0:q1 - b0] = V
+        M = _min3(W) + 1.0
+        np.minimum(M, W, out=M)
+        Tn = T[i0 - a0:i1 - a0, j0 - b0:j1 - b0]
+        M = M[i0 - a0:i1 - a0, j0 - b0:j1 - b0]
+        M[~Tn] = big
+        D[k] = (i0, i1, j0, j1, M)
+
+    def val(k, i, j):
+        i0, i1, j0, j1, V = D[k]
+        return V[i - i0, j - j0] if (i0 <= i < i1 and j0 <= j < j1) else big
+
+    i, j = start
+    path = [(i, j)]
+    last = (0, 0)
+    for k in range(1, n):
+        here = val(k - 1, i, j)
+        best, score = None, None
+        for s in _STEPS:
+            a, b = i + s[0], j + s[1]
+            v = val(k, a, b) + (0.0 if s == (0, 0) else 1.0)
+            if v > here + 1e-3:
+                continue
+            sc = (0 if (allow is None or s == (0, 0) or allow[s][i, j]) else 2) + (0 if s == last else 1)
+            if best is None or sc < score:
+                best, score = s, sc
+        if best is None:  # cannot happen: the walk stays in the tube
+            best = (0, 0)
+        i, j = i + best[0], j + best[1]
+        if best != (0, 0):
+            last = best
+        path.append((i, j))
+    return np.array(path)
 
 
 class _LayerGrid:
@@ -214,6 +308,90 @@ class _LayerGrid:
             self.jlo = np.clip(np.ceil((Q[..., 1] - w - ymin) / h - 0.5), 0, ny).astype(np.intp)
             self.jhi = np.clip(np.floor((Q[..., 1] + w - ymin) / h - 0.5), -1, ny - 1).astype(np.intp)
             self.act = act & (self.ihi >= self.ilo) & (self.jhi >= self.jlo)
+
+    def sweep(self, start, goal, m0: int, M: int, hold: float, t_park: float, grow, extra: int = 0):
+        """(layers, arrive): the reachable cells of each layer from ``start`` at layer m0 until the first
+        layer that holds ``goal`` at or after ``t_park`` (then up to ``extra`` layers more, cut after the
+        last that holds it); None when no layer up to M does."""
+        tau = self.tau
+        layers = []
+        R = np.zeros(self.free.shape, bool)
+        R[start] = True
+        layers.append(R)
+        arrive = -1
+        m_hold = m0 + int(math.floor(hold / tau + 1e-9))
+        last = M if extra <= 0 else None
+        for m in range(m0 + 1, M + 1):
+            blocked = self.blocked(m)
+            if m <= m_hold:  # holding at the start, unless the start is taken
+                Rh = R if blocked is None else R & ~blocked
+                if Rh.any():
+                    layers.append(Rh)
+                    R = Rh
+                    continue
+            R = grow(R) & self.free
+            if blocked is not None:
+                R &= ~blocked
+            if not R.any():
+                break
+            layers.append(R)
+            if arrive < 0:
+                if R[goal] and m * tau >= t_park - 1e-9:
+                    arrive = m
+                    if extra <= 0:
+                        break
+                    last = min(M, m + extra)
+            elif R[goal]:
+                arrive = m
+            if last is not None and m >= last:
+                break
+        if arrive < 0:
+            return None
+        del layers[arrive - m0 + 1:]
+        return layers, arrive
+
+    def walk_back(self, layers, goal, allow=None) -> np.ndarray:
+        """From the goal in the last layer back to the first, each step to the predecessor (3 x 3, staying
+        included, the step allowed by ``allow``) with the smallest cost-to-go; ties: stay."""
+        F, h = self.F, self.h
+        nx, ny = self.free.shape
+        path = [goal]
+        i, j = goal
+        for k in range(len(layers) - 2, -1, -1):
+            i0, i1, j0, j1 = max(0, i - 1), min(nx, i + 2), max(0, j - 1), min(ny, j + 2)
+            sub = layers[k][i0:i1, j0:j1]
+            cost = np.where(sub, F[i0:i1, j0:j1], np.inf)
+            if allow is not None:
+                for a in range(i0, i1):
+                    for b in range(j0, j1):
+                        if (a, b) != (i, j) and not allow[i - a, j - b][a, b]:
+                            cost[a - i0, b - j0] = np.inf
+            if sub[i - i0, j - j0]:
+                cost[i - i0, j - j0] -= 1e-3 * h  # ties: stay
+            a, b = np.unravel_index(int(np.argmin(cost)), cost.shape)
+            i, j = i0 + int(a), j0 + int(b)
+            path.append((i, j))
+        return np.array(path[::-1])
+
+    def allow(self, retreat: float):
+        """Per step s, the cells from which s raises the cost-to-go by at most ``retreat`` (None: all)."""
+        if not math.isfinite(retreat):
+            return None
+        cache = self.__dict__.setdefault("_allow", {})
+        A = cache.get(retreat)
+        if A is None:
+            F = np.where(np.isfinite(self.F), self.F, 1e9)
+            nx, ny = F.shape
+            A = {}
+            for di, dj in _STEPS:
+                if di or dj:
+                    M = np.zeros((nx, ny), bool)
+                    src = (slice(max(0, -di), nx - max(0, di)), slice(max(0, -dj), ny - max(0, dj)))
+                    dst = (slice(max(0, di), nx + min(0, di)), slice(max(0, dj), ny + min(0, dj)))
+                    M[src] = F[dst] <= F[src] + retreat
+                    A[di, dj] = M
+            cache[retreat] = A
+        return A
 
     def cell(self, p):
         nx, ny = self.free.shape

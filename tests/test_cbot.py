@@ -225,3 +225,53 @@ def test_single_integrator_robots_are_planned_and_verified(planner, norm):
     assert all(tr.model == "single_integrator" and tr.theta is None for tr in res.trajectories)
     rep = verify(sc, res)
     assert rep.success, rep.problems
+
+
+def _crossing_constraint():
+    t = np.arange(0.0, 12.01, 0.1)
+    xy = np.column_stack([np.clip(9.0 - t, 1.0, 9.0), np.clip(1.0 + t, 1.0, 9.0)])  # crosses the diagonal
+    return ConstraintSet([MovingFootprint("b", t, xy, "box", 0.2, 0.0, math.inf, 0.1)])
+
+
+def test_restarts_start_fresh_trees_within_the_budget():
+    import time
+
+    ring = [{"type": "box", "center": [9, 7.9], "size": [2.4, 0.4]}, {"type": "box", "center": [7.9, 9], "size": [0.4, 2.4]}]
+    sc = _scenario(obstacles=ring, robots=[{"name": "a", "start": [1, 1, 0], "goal": [9.2, 9.2], "size": 0.2}])
+    make_planner("cbot").plan(sc.robots[0], sc, seed=0, deadline=0.05)  # compiled before the clock starts
+    t0 = time.perf_counter()
+    lp = make_planner("cbot", restart_time=0.2).plan(sc.robots[0], sc, seed=0, deadline=1.0)
+    assert time.perf_counter() - t0 < 1.5
+    assert not lp and lp.stats["attempts"] >= 2
+    # a solvable query: solved, checked, and the same plan again for the same seed
+    sc = _scenario()
+    cons = _crossing_constraint()
+    a = make_planner("cbot", restart_time=0.5).plan(sc.robots[0], sc, cons, seed=3, deadline=10.0)
+    b = make_planner("cbot", restart_time=0.5).plan(sc.robots[0], sc, cons, seed=3, deadline=10.0)
+    assert a and a.stats["attempts"] >= 1
+    _check_plan(sc, a, cons)
+    if a.stats["attempts"] == b.stats["attempts"]:  # (a restart depends on the clock)
+        assert np.array_equal(a.states, b.states)
+
+
+def test_crowd_overrides_apply_from_crowd_min_constraints():
+    sc = _scenario()
+    cons = _crossing_constraint()
+    r = sc.robots[0]
+    crowded = make_planner("cbot", crowd={"lead_weight": 7.0, "lead_shape": "short"}, crowd_min=1)
+    alike = make_planner("cbot", lead_weight=7.0, lead_shape="short", crowd={})
+    plain = make_planner("cbot", crowd={})
+    a = crowded.plan(r, sc, cons, seed=2, deadline=10.0)
+    assert a and np.array_equal(a.states, alike.plan(r, sc, cons, seed=2, deadline=10.0).states)
+    # under fewer constraints than crowd_min: the planner's own parameters
+    fewer = make_planner("cbot", crowd={"lead_weight": 7.0, "lead_shape": "short"}, crowd_min=2)
+    c = fewer.plan(r, sc, cons, seed=2, deadline=10.0)
+    assert c and np.array_equal(c.states, plain.plan(r, sc, cons, seed=2, deadline=10.0).states)
+
+
+@pytest.mark.parametrize("kw, word", [({"crowd": {"nope": 1}}, "nope"), ({"crowd": {"lead_weight": "x"}}, "lead_weight"),
+                                      ({"crowd": {"crowd_min": 3}}, "crowd_min"), ({"lead_shape": "zig"}, "lead_shape"),
+                                      ({"restart_time": 0.0}, "restart_time"), ({"lead_retreat": -1.0}, "lead_retreat")])
+def test_bad_lead_and_crowd_parameters_are_refused(kw, word):
+    with pytest.raises(ValueError, match=word):
+        make_planner("cbot", **kw)

@@ -119,3 +119,106 @@ def test_lead_and_cost_to_go_grids_of_the_same_cell_size_do_not_share_a_cache_en
     (grid,) = cons._lead_grids.values()
     assert grid.free.shape == (len(grid.gx), len(grid.gy)) == (160, 50)
     assert not grid.free[76:80, :20].any()  # the wall x in [15, 16], y in [0, 4], grown by the footprint
+
+
+def _reachable_layers(free, start, n):
+    from stlplan.guide import _dilate
+    R = np.zeros(free[0].shape, bool)
+    R[start] = True
+    layers = [R]
+    for k in range(1, n):
+        R = _dilate(R) & free[k]
+        layers.append(R)
+    return layers
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_shortest_walk_has_the_fewest_moves_and_stays_in_its_layers(seed):
+    from stlplan.guide import _shortest_walk
+    rng = np.random.default_rng(seed)
+    n, shape = 14, (9, 8)
+    free = rng.random((n,) + shape) > 0.35
+    start = (0, 0)
+    free[:, 0, 0] = True
+    layers = _reachable_layers(free, start, n)
+    ends = np.argwhere(layers[-1])
+    if not len(ends):
+        pytest.skip("nothing reachable in this draw")
+    goal = tuple(int(v) for v in ends[rng.integers(len(ends))])
+    # brute force: fewest moves to reach each (layer, cell), layer by layer
+    INF = 10 ** 6
+    best = np.full(shape, INF)
+    best[start] = 0
+    for k in range(1, n):
+        nxt = np.full(shape, INF)
+        for i, j in np.argwhere(best < INF):
+            for di in (-1, 0, 1):
+                for dj in (-1, 0, 1):
+                    a, b = i + di, j + dj
+                    if 0 <= a < shape[0] and 0 <= b < shape[1] and layers[k][a, b]:
+                        nxt[a, b] = min(nxt[a, b], best[i, j] + (1 if (di or dj) else 0))
+        best = nxt
+    path = _shortest_walk(layers, start, goal)
+    assert len(path) == n and tuple(path[0]) == start and tuple(path[-1]) == goal
+    assert all(layers[k][tuple(p)] for k, p in enumerate(path))
+    steps = np.abs(np.diff(path, axis=0))
+    assert steps.max() <= 1
+    assert int(np.count_nonzero(steps.any(axis=1))) == best[goal]
+
+
+def _pocket_corridor():
+    # a 1 m corridor along y = 5 with a pocket below it at x in [1, 2.2]; robot a at x = 3 faces east
+    obstacles = [{"type": "box", "center": [0.5, 2.25], "size": [1.0, 4.5]},
+                 {"type": "box", "center": [1.6, 1.5], "size": [1.2, 3.0]},
+                 {"type": "box", "center": [6.1, 2.25], "size": [7.8, 4.5]},
+                 {"type": "box", "center": [5.0, 7.75], "size": [10.0, 4.5]}]
+    return _scenario(obstacles=obstacles, robots=[{"name": "a", "start": [3, 5, 0], "goal": [9, 5], "size": 0.2}])
+
+
+def _oncoming():
+    return MovingFootprint("b", np.array([0.0, 9.0]), np.array([[9.5, 5.0], [0.5, 5.0]]), "box", 0.2, 0.0,
+                           math.inf, 0.1)
+
+
+def test_short_lead_is_no_longer_than_the_early_one():
+    sc = _scenario()
+    cons = ConstraintSet([_crosser()])
+    early = _lead(sc, cons)
+    short = _lead(sc, cons, shape="short")
+    later = _lead(sc, cons, shape="short", slack=2.0)
+    assert early.arrival == short.arrival and early.arrival <= later.arrival <= early.arrival + 2.0 + 1e-9
+
+    def moves(L):  # cell moves of the whole walk (its ends are the exact start and goal, in their cells)
+        cells = np.floor(L.xy / 0.2).astype(int)
+        return int(np.count_nonzero(np.abs(np.diff(cells, axis=0)).max(axis=1)))
+
+    assert moves(later) <= moves(short) <= moves(early)
+    # backing into a pocket to let an oncoming robot pass: the early lead dithers on the way, the short not
+    sc = _pocket_corridor()
+    cons = ConstraintSet([_oncoming()])
+    early, short = _lead(sc, cons), _lead(sc, cons, shape="short")
+    assert early.arrival == short.arrival
+    assert moves(short) < 0.8 * moves(early)
+    q = cons.items[0].position(short.t)
+    gap = np.max(np.abs(short.xy - q), axis=1) - 0.4 - cons.items[0].margin
+    assert gap[1:-1].min() > 0.1
+
+
+@pytest.mark.parametrize("shape", ["early", "short"])
+def test_lead_that_does_not_back_off_and_its_fallback(shape):
+    sc = _scenario()
+    field = CostToGo.for_robot(sc, sc.robots[0])
+    lead = _lead(sc, ConstraintSet([_crosser()]), shape=shape, retreat=0.05)
+    assert lead is not None and np.allclose(lead.xy[-1], [9, 5])
+    F = field(lead.xy[1:-1])
+    assert np.diff(F).max() <= 0.05 + 1e-6  # dodges the crosser without backing off
+    # head-on in a corridor: the only way out is backing into the pocket, so the lead falls back to that
+    sc = _pocket_corridor()
+    b = _oncoming()
+    cons = ConstraintSet([b])
+    lead = _lead(sc, cons, shape=shape, retreat=0.05)
+    assert lead is not None and np.allclose(lead.xy[-1], [9, 5])
+    assert lead.xy[:, 1].min() < 4.4  # went into the pocket
+    assert lead.t[np.argmin(lead.xy[:, 1])] > 5.0
+    q = b.position(lead.t)
+    assert (np.max(np.abs(lead.xy - q), axis=1) - 0.4 - b.margin)[1:-1].min() > 0.1

@@ -93,7 +93,7 @@ _PARAM_TYPES = {"bool": (bool, np.bool_), "int": (numbers.Integral,), "float": (
                 "dict": (dict,), "None": (type(None),)}
 
 
-def _check_param(planner: str, key: str, annotation, value) -> None:
+def check_param(planner: str, key: str, annotation, value) -> None:
     """A parameter override must have its field's type (``float`` takes ints; ``bool`` is not a number)."""
     text = annotation.__name__ if isinstance(annotation, type) else str(annotation)
     names = [a.strip() for a in text.split("|")]
@@ -119,7 +119,7 @@ class Planner:
             for k, v in overrides.items():
                 if k not in fields:
                     raise ValueError(f"{self.name}: unknown parameter {k!r} (known: {', '.join(sorted(fields))})")
-                _check_param(self.name, k, fields[k].type, v)
+                check_param(self.name, k, fields[k].type, v)
             params = dataclasses.replace(params, **overrides)
         self.params = params
 

@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import functools
 import math
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -55,9 +56,13 @@ from ..guide import SpaceTimeLead
 from ..gp import best_feasible, constrained_ei, fit_many, probability_of_feasibility, single_threaded_blas
 from ..result import Status
 from ..scenario import Robot, Scenario, Unicycle
-from .base import Deadline, LowLevelPlan, LowLevelPlanner, register
+from .base import Deadline, LowLevelPlan, LowLevelPlanner, check_param, register
 
 __all__ = ["CBOTParams", "CBOTPlanner"]
+
+
+CROWD = {"lead_shape": "short", "lead_retreat": 0.05, "lead_weight": 4.0, "lookahead_time": 3.0,
+         "restart_time": 1.5}
 
 
 @dataclass(frozen=True)
@@ -163,6 +168,33 @@ class CBOTParams:
         that node for its subtree, at most ``lead_rebuilds`` leads per plan
         (the first lead assumes a pace the robot may not keep; a lead from
         where the robot really is has the right timing).
+    lead_shape, lead_slack : str, float
+        ``"early"``: the lead advances as early as it can (each step of the
+        walk back from the goal to the predecessor nearest it); ``"short"``:
+        the lead with the fewest moves, arriving up to ``lead_slack`` s after
+        the earliest arrival (it waits instead of pressing into a spot it
+        must give up again). See :meth:`stlplan.guide.SpaceTimeLead.build`.
+    lead_retreat : float
+        A lead move may raise the cost-to-go by at most this many metres (a
+        lead that does not back off, which a unicycle without reverse gear
+        and with ``omega_max`` = 0.7 rad/s can follow); inf: any move. Falls
+        back to an unrestricted lead where none exists within 10 s of its
+        arrival.
+    restart_time : float or None
+        A plan from the start that has not succeeded after this many seconds
+        starts over from a fresh tree (new seed); the last attempt takes what
+        is left when that is under two attempts. None: one tree for the whole
+        budget. (Randomized tree searches have heavy-tailed run times.)
+    crowd_min, crowd : int, dict
+        Calls under at least ``crowd_min`` time-indexed constraints (a late
+        robot of prioritized planning among dozens of moving footprints) use
+        these parameters with the ``crowd`` overrides. Default
+        (``CROWD``): the short, non-retreating lead, lead weight 4, 3 s
+        lookahead and restarts every 1.5 s. Measured (bench/RESULTS.md
+        section 5): on the two hardest calls of a 50-robot cross-hall the
+        share solved within 3 s went from 1/8 and 2/8 to 8/8 and 6/8; a call
+        with fewer constraints (every call of teams up to 20) is unchanged.
+        ``{}`` turns it off.
     """
 
     n_samples: int = 10
@@ -200,6 +232,27 @@ class CBOTParams:
     lead_min: int = 1
     lead_lag: float = 1.0
     lead_rebuilds: int = 30
+    lead_shape: str = "early"
+    lead_slack: float = 0.0
+    lead_retreat: float = math.inf
+    restart_time: float | None = None
+    crowd_min: int = 20
+    crowd: dict = dataclasses.field(default_factory=lambda: dict(CROWD))
+
+    def __post_init__(self):
+        if self.lead_shape not in ("early", "short"):
+            raise ValueError(f"lead_shape must be 'early' or 'short', got {self.lead_shape!r}")
+        if not self.lead_retreat >= 0.0:
+            raise ValueError(f"lead_retreat must be >= 0, got {self.lead_retreat!r}")
+        if self.restart_time is not None and not self.restart_time > 0.0:
+            raise ValueError(f"restart_time must be > 0 or None, got {self.restart_time!r}")
+        if not isinstance(self.crowd, dict):
+            raise ValueError(f"crowd must be a dict of cBOT parameters, got {self.crowd!r}")
+        fields = {f.name: f for f in dataclasses.fields(self)}
+        for k, v in self.crowd.items():
+            if k not in fields or k in ("crowd", "crowd_min"):
+                raise ValueError(f"crowd: unknown cBOT parameter {k!r}")
+            check_param("cbot", f"crowd.{k}", fields[k].type, v)
 
 
 @functools.lru_cache(maxsize=256)
@@ -362,6 +415,8 @@ class CBOTPlanner(LowLevelPlanner):
         if not isinstance(deadline, Deadline):
             deadline = Deadline(deadline)
         cons = constraints or ConstraintSet()
+        if self.params.crowd and len(cons.items) >= self.params.crowd_min:
+            return self._crowded().plan(robot, scenario, cons, seed=seed, deadline=deadline, warm=warm)
         with single_threaded_blas():
             if warm is not None and warm:
                 pb = _Problem(robot, scenario, cons, self.params)
@@ -389,7 +444,34 @@ class CBOTPlanner(LowLevelPlanner):
                     lp.stats[k] = lp.stats.get(k, 0) + back.get(k, 0)
                 lp.stats["warm"] = "fell back to a full plan"
                 return lp
-            return self._plan(robot, scenario, cons, seed, deadline)
+            if not self.params.restart_time:
+                return self._plan(robot, scenario, cons, seed, deadline)
+            return self._plan_restarts(robot, scenario, cons, seed, deadline)
+
+    def _plan_restarts(self, robot, scenario, cons, seed, deadline) -> LowLevelPlan:
+        """Fresh trees (new seeds) every ``restart_time`` seconds; the last takes what is left when that is
+        under two attempts' worth."""
+        T = self.params.restart_time
+        total: dict = {}
+        k = 0
+        pb = _Problem(robot, scenario, cons, self.params)
+        while True:
+            last = deadline.remaining() <= 2.0 * T
+            lp = self._plan(robot, scenario, cons, seed + 7919 * k, deadline if last else deadline.sub(T), pb=pb)
+            for key in ("samples", "expansions", "gp_fits", "failures", "leads"):
+                total[key] = total.get(key, 0) + lp.stats.get(key, 0)
+            if lp or last or deadline.expired() or lp.message.startswith("start blocked"):
+                lp.stats.update(total)
+                lp.stats["attempts"] = k + 1
+                return lp
+            k += 1
+
+    def _crowded(self) -> "CBOTPlanner":
+        """This planner with the ``crowd`` overrides (built once)."""
+        c = self.__dict__.get("_crowd_planner")
+        if c is None:
+            c = self._crowd_planner = CBOTPlanner(dataclasses.replace(self.params, crowd={}, **self.params.crowd))
+        return c
 
     def _warm_root(self, pb: "_Problem", warm: LowLevelPlan) -> int | None:
         """None when ``warm`` meets every constraint, else the step to replan from."""
@@ -477,7 +559,8 @@ class CBOTPlanner(LowLevelPlanner):
             stats["leads"] = stats.get("leads", 0) + 1
             return SpaceTimeLead.build(scenario, robot, cons, S[:2], dt * tree.k[i], field=pb.field,
                                        need=pb.con_need(), v_max=lim.v_max, margin=P.margin, h=P.lead_cell,
-                                       tau=P.lead_tau, hold=hold * P.lead_hold)
+                                       tau=P.lead_tau, hold=hold * P.lead_hold,
+                                       shape=P.lead_shape, slack=P.lead_slack, retreat=P.lead_retreat)
 
         def lead_of(i: int):
             """The lead node i tracks: its subtree's, or a new one from i when i lags behind it."""
