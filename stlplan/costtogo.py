@@ -6,7 +6,10 @@ classic case), so the field is the length of the shortest path to the goal for
 the robot's footprint, computed once per (scenario, goal, footprint) on a grid
 with a 16-neighbour Dijkstra (moves (1,0), (1,1), (1,2) and their symmetries,
 so in free space it overestimates Euclidean distance by at most 2.8 %) and
-queried with bilinear interpolation. Cells blocked for the footprint carry
+queried with bilinear interpolation. The Dijkstra runs compiled on the grid
+itself (:func:`grid_distances`, numba); :func:`grid_distances_scipy`, the
+same search as a sparse graph for scipy, is its reference (equal to the
+last bit in the tests) and cost about 3x more on the indoor lab. Cells blocked for the footprint carry
 the value of the nearest free cell plus the distance to it, so the field is
 continuous and still points out of obstacles. Without static obstacles the
 field is the exact Euclidean distance (no grid).
@@ -61,6 +64,156 @@ def _free_mask(scenario: Scenario, shape: str, size: float, margin: float, h: fl
     _FREE_CACHE[key] = (scenario, free)
     return free
 
+def _move_ok(free, dx, dy):
+    """Which source cells (the slice of ``free`` that has a target) may take move (dx, dy): both ends free,
+    no corner cutting on diagonals, and the two cells a knight move passes free."""
+    nx, ny = free.shape
+    si = slice(max(0, -dx), nx - max(0, dx))
+    sj = slice(max(0, -dy), ny - max(0, dy))
+
+    def cell(ox, oy):  # free[i + ox, j + oy] for every source cell (i, j)
+        return free[si.start + ox:si.stop + ox, sj.start + oy:sj.stop + oy]
+
+    ok = cell(0, 0) & cell(dx, dy)
+    if abs(dx) == 2:
+        ok &= cell(int(np.sign(dx)), 0) & cell(int(np.sign(dx)), dy)
+    elif abs(dy) == 2:
+        ok &= cell(0, int(np.sign(dy))) & cell(dx, int(np.sign(dy)))
+    elif dx and dy:
+        ok &= cell(dx, 0) & cell(0, dy)
+    return si, sj, ok
+
+
+def grid_distances_scipy(free: np.ndarray, h: float, seeds: np.ndarray, d0: np.ndarray) -> np.ndarray:
+    """Shortest 16-neighbour path lengths (m) from a virtual source at distance ``d0`` of the cells
+    ``seeds`` (k, 2) to every cell of the grid ``free`` (inf where unreachable), by scipy's Dijkstra on
+    a sparse graph: the reference for :func:`grid_distances`."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    nx, ny = free.shape
+    idx = np.arange(nx * ny).reshape(nx, ny)
+    rows, cols, w = [], [], []
+    for dx, dy in _MOVES:
+        si, sj, ok = _move_ok(free, dx, dy)
+        rows.append(idx[si, sj][ok])
+        cols.append(idx[si.start + dx:si.stop + dx, sj.start + dy:sj.stop + dy][ok])
+        w.append(np.full(len(rows[-1]), h * np.hypot(dx, dy)))
+    src = nx * ny
+    if len(seeds):
+        rows.append(np.full(len(seeds), src))
+        cols.append(idx[seeds[:, 0], seeds[:, 1]])
+        w.append(np.asarray(d0, float))
+    G = coo_matrix((np.concatenate(w), (np.concatenate(rows), np.concatenate(cols))),
+                   shape=(nx * ny + 1, nx * ny + 1)).tocsr()
+    return dijkstra(G, directed=False, indices=src)[:-1].reshape(nx, ny)
+
+
+def _make_numba_dijkstra():
+    try:
+        import numba
+    except ImportError:  # pragma: no cover - numba is a declared dependency
+        return None
+
+    @numba.njit(cache=True, nogil=True)
+    def push(hd, hc, n, d, c):  # pragma: no cover - compiled
+        """Add (d, c) to the binary min-heap hd/hc of n entries; returns n + 1."""
+        hd[n] = d
+        hc[n] = c
+        q = n
+        while q > 0:
+            p = (q - 1) // 2
+            if hd[p] <= hd[q]:
+                break
+            hd[p], hd[q] = hd[q], hd[p]
+            hc[p], hc[q] = hc[q], hc[p]
+            q = p
+        return n + 1
+
+    @numba.njit(cache=True, nogil=True)
+    def kernel(free, h, si, sj, d0):  # pragma: no cover - compiled
+        nx, ny = free.shape
+        dist = np.full((nx, ny), np.inf)
+        moves = np.array([[1, 0], [0, 1], [1, 1], [1, -1], [1, 2], [2, 1], [1, -2], [2, -1],
+                          [-1, 0], [0, -1], [-1, -1], [-1, 1], [-1, -2], [-2, -1], [-1, 2], [-2, 1]])
+        wm = np.empty(16)
+        for m in range(16):
+            wm[m] = h * np.sqrt(float(moves[m, 0] ** 2 + moves[m, 1] ** 2))
+        # binary min-heap of (distance, cell) with lazy deletion
+        cap = 16 * nx * ny + len(si) + 1
+        hd = np.empty(cap)
+        hc = np.empty(cap, np.int64)
+        n = 0
+        for k in range(len(si)):
+            c = si[k] * ny + sj[k]
+            if d0[k] < dist[si[k], sj[k]]:
+                dist[si[k], sj[k]] = d0[k]
+            n = push(hd, hc, n, d0[k], c)
+        while n > 0:
+            d = hd[0]
+            c = hc[0]
+            n -= 1
+            hd[0] = hd[n]
+            hc[0] = hc[n]
+            q = 0
+            while True:
+                a = 2 * q + 1
+                if a >= n:
+                    break
+                if a + 1 < n and hd[a + 1] < hd[a]:
+                    a += 1
+                if hd[q] <= hd[a]:
+                    break
+                hd[a], hd[q] = hd[q], hd[a]
+                hc[a], hc[q] = hc[q], hc[a]
+                q = a
+            i = c // ny
+            j = c - i * ny
+            if d > dist[i, j]:
+                continue
+            for m in range(16):
+                dx = moves[m, 0]
+                dy = moves[m, 1]
+                a = i + dx
+                b = j + dy
+                if a < 0 or a >= nx or b < 0 or b >= ny or not free[a, b]:
+                    continue
+                if abs(dx) == 2:
+                    sx = 1 if dx > 0 else -1
+                    if not (free[i + sx, j] and free[i + sx, b]):
+                        continue
+                elif abs(dy) == 2:
+                    sy = 1 if dy > 0 else -1
+                    if not (free[i, j + sy] and free[a, j + sy]):
+                        continue
+                elif dx != 0 and dy != 0:
+                    if not (free[a, j] and free[i, b]):
+                        continue
+                nd = d + wm[m]
+                if nd < dist[a, b]:
+                    dist[a, b] = nd
+                    n = push(hd, hc, n, nd, a * ny + b)
+        return dist
+
+    return kernel
+
+
+_NUMBA_DIJKSTRA = None
+_NUMBA_DIJKSTRA_TRIED = False
+
+
+def grid_distances(free: np.ndarray, h: float, seeds: np.ndarray, d0: np.ndarray) -> np.ndarray:
+    """:func:`grid_distances_scipy`, computed by a compiled Dijkstra on the grid itself (numba; no sparse
+    graph is built): the indoor lab's three fields cost about 1 ms each instead of 3."""
+    global _NUMBA_DIJKSTRA, _NUMBA_DIJKSTRA_TRIED
+    if not _NUMBA_DIJKSTRA_TRIED:
+        _NUMBA_DIJKSTRA, _NUMBA_DIJKSTRA_TRIED = _make_numba_dijkstra(), True
+    if _NUMBA_DIJKSTRA is None:  # pragma: no cover - numba is a declared dependency
+        return grid_distances_scipy(free, h, seeds, d0)
+    seeds = np.asarray(seeds, np.int64).reshape(-1, 2)
+    return _NUMBA_DIJKSTRA(np.ascontiguousarray(free, bool), float(h), seeds[:, 0].copy(), seeds[:, 1].copy(),
+                           np.asarray(d0, float).copy())
+
 
 class CostToGo:
     """Geodesic distance-to-goal field on a grid.
@@ -82,8 +235,6 @@ class CostToGo:
         if self.euclidean:
             return
         from scipy import ndimage
-        from scipy.sparse import coo_matrix
-        from scipy.sparse.csgraph import dijkstra
 
         xmin, ymin, xmax, ymax = scenario.bounds
         ext = max(xmax - xmin, ymax - ymin)
@@ -95,46 +246,14 @@ class CostToGo:
         X, Y = np.meshgrid(gx, gy, indexing="ij")
         free = _free_mask(scenario, shape, size, margin, h, gx, gy)
         goal = np.asarray(goal, float)
-        idx = np.arange(nx * ny).reshape(nx, ny)
-        rows, cols, w = [], [], []
-        for dx, dy in _MOVES:
-            si = slice(max(0, -dx), nx - max(0, dx))
-            sj = slice(max(0, -dy), ny - max(0, dy))
-
-            def cell(ox, oy, si=si, sj=sj):  # free[i + ox, j + oy] for every source cell (i, j)
-                return free[si.start + ox:si.stop + ox, sj.start + oy:sj.stop + oy]
-
-            ok = cell(0, 0) & cell(dx, dy)
-            if abs(dx) == 2:  # knight moves: the two cells passed on the way must be free too
-                ok &= cell(int(np.sign(dx)), 0) & cell(int(np.sign(dx)), dy)
-            elif abs(dy) == 2:
-                ok &= cell(0, int(np.sign(dy))) & cell(dx, int(np.sign(dy)))
-            elif dx and dy:  # diagonal: no corner cutting
-                ok &= cell(dx, 0) & cell(0, dy)
-            ia = idx[si, sj][ok]
-            ib = idx[si.start + dx:si.stop + dx, sj.start + dy:sj.stop + dy][ok]
-            rows.append(ia)
-            cols.append(ib)
-            w.append(np.full(len(ia), h * np.hypot(dx, dy)))
-        # a virtual source node linked to the free cells around the goal with their exact distance
-        src = nx * ny
+        # the grid's distances from a virtual source linked to the free cells around the goal (exact
+        # distances to it)
         ci, cj = (goal[0] - xmin) / h, (goal[1] - ymin) / h
-        near = []
-        for di in range(-2, 3):
-            for dj in range(-2, 3):
-                i, j = int(np.floor(ci)) + di, int(np.floor(cj)) + dj
-                if 0 <= i < nx and 0 <= j < ny and free[i, j]:
-                    near.append((i, j))
-        if near:
-            nn = np.array(near)
-            rows.append(np.full(len(nn), src))
-            cols.append(idx[nn[:, 0], nn[:, 1]])
-            w.append(np.hypot(gx[nn[:, 0]] - goal[0], gy[nn[:, 1]] - goal[1]) + 1e-12)
-        r = np.concatenate(rows)
-        c = np.concatenate(cols)
-        ww = np.concatenate(w)
-        G = coo_matrix((ww, (r, c)), shape=(nx * ny + 1, nx * ny + 1)).tocsr()
-        dist = dijkstra(G, directed=False, indices=src)[:-1].reshape(nx, ny)
+        near = [(int(np.floor(ci)) + di, int(np.floor(cj)) + dj) for di in range(-2, 3) for dj in range(-2, 3)]
+        near = np.array([(i, j) for i, j in near if 0 <= i < nx and 0 <= j < ny and free[i, j]], np.intp)
+        near = near.reshape(-1, 2)
+        d0 = np.hypot(gx[near[:, 0]] - goal[0], gy[near[:, 1]] - goal[1]) + 1e-12
+        dist = grid_distances(free, h, near, d0)
         reach = np.isfinite(dist)
         if reach.any():
             far = ~reach

@@ -275,3 +275,25 @@ def test_crowd_overrides_apply_from_crowd_min_constraints():
 def test_bad_lead_and_crowd_parameters_are_refused(kw, word):
     with pytest.raises(ValueError, match=word):
         make_planner("cbot", **kw)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_compiled_grid_dijkstra_matches_scipy(seed):
+    from stlplan.costtogo import _free_mask, grid_distances, grid_distances_scipy
+    from stlplan.envs import make_env
+
+    rng = np.random.default_rng(seed)
+    free = rng.random((40 + 9 * seed, 35 + 5 * seed)) > 0.3  # random walls, unreachable pockets
+    seeds = np.argwhere(free)[rng.choice(int(free.sum()), 3, replace=False)]
+    d0 = rng.random(3) * 0.1
+    a, b = grid_distances(free, 0.1, seeds, d0), grid_distances_scipy(free, 0.1, seeds, d0)
+    assert np.array_equal(np.isinf(a), np.isinf(b)) and np.isinf(a).any()
+    assert np.allclose(a[np.isfinite(a)], b[np.isfinite(b)], rtol=0, atol=1e-12)
+    # a real map: the bugtrap's footprint-free grid
+    sc = make_env("bugtrap", 1, seed=seed)
+    r = sc.robots[0]
+    g = 0.2 * np.arange(151)
+    free = _free_mask(sc, r.shape, r.size, 0.01, 0.2, g, g)
+    seeds = np.argwhere(free)[:1]
+    a, b = grid_distances(free, 0.2, seeds, np.zeros(1)), grid_distances_scipy(free, 0.2, seeds, np.zeros(1))
+    assert np.allclose(np.nan_to_num(a, posinf=-1), np.nan_to_num(b, posinf=-1), rtol=0, atol=1e-12)
