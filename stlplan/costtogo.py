@@ -109,110 +109,25 @@ def grid_distances_scipy(free: np.ndarray, h: float, seeds: np.ndarray, d0: np.n
     return dijkstra(G, directed=False, indices=src)[:-1].reshape(nx, ny)
 
 
-def _make_numba_dijkstra():
-    try:
-        import numba
-    except ImportError:  # pragma: no cover - numba is a declared dependency
-        return None
-
-    @numba.njit(cache=True, nogil=True)
-    def push(hd, hc, n, d, c):  # pragma: no cover - compiled
-        """Add (d, c) to the binary min-heap hd/hc of n entries; returns n + 1."""
-        hd[n] = d
-        hc[n] = c
-        q = n
-        while q > 0:
-            p = (q - 1) // 2
-            if hd[p] <= hd[q]:
-                break
-            hd[p], hd[q] = hd[q], hd[p]
-            hc[p], hc[q] = hc[q], hc[p]
-            q = p
-        return n + 1
-
-    @numba.njit(cache=True, nogil=True)
-    def kernel(free, h, si, sj, d0):  # pragma: no cover - compiled
-        nx, ny = free.shape
-        dist = np.full((nx, ny), np.inf)
-        moves = np.array([[1, 0], [0, 1], [1, 1], [1, -1], [1, 2], [2, 1], [1, -2], [2, -1],
-                          [-1, 0], [0, -1], [-1, -1], [-1, 1], [-1, -2], [-2, -1], [-1, 2], [-2, 1]])
-        wm = np.empty(16)
-        for m in range(16):
-            wm[m] = h * np.sqrt(float(moves[m, 0] ** 2 + moves[m, 1] ** 2))
-        # binary min-heap of (distance, cell) with lazy deletion
-        cap = 16 * nx * ny + len(si) + 1
-        hd = np.empty(cap)
-        hc = np.empty(cap, np.int64)
-        n = 0
-        for k in range(len(si)):
-            c = si[k] * ny + sj[k]
-            if d0[k] < dist[si[k], sj[k]]:
-                dist[si[k], sj[k]] = d0[k]
-            n = push(hd, hc, n, d0[k], c)
-        while n > 0:
-            d = hd[0]
-            c = hc[0]
-            n -= 1
-            hd[0] = hd[n]
-            hc[0] = hc[n]
-            q = 0
-            while True:
-                a = 2 * q + 1
-                if a >= n:
-                    break
-                if a + 1 < n and hd[a + 1] < hd[a]:
-                    a += 1
-                if hd[q] <= hd[a]:
-                    break
-                hd[a], hd[q] = hd[q], hd[a]
-                hc[a], hc[q] = hc[q], hc[a]
-                q = a
-            i = c // ny
-            j = c - i * ny
-            if d > dist[i, j]:
-                continue
-            for m in range(16):
-                dx = moves[m, 0]
-                dy = moves[m, 1]
-                a = i + dx
-                b = j + dy
-                if a < 0 or a >= nx or b < 0 or b >= ny or not free[a, b]:
-                    continue
-                if abs(dx) == 2:
-                    sx = 1 if dx > 0 else -1
-                    if not (free[i + sx, j] and free[i + sx, b]):
-                        continue
-                elif abs(dy) == 2:
-                    sy = 1 if dy > 0 else -1
-                    if not (free[i, j + sy] and free[a, j + sy]):
-                        continue
-                elif dx != 0 and dy != 0:
-                    if not (free[a, j] and free[i, b]):
-                        continue
-                nd = d + wm[m]
-                if nd < dist[a, b]:
-                    dist[a, b] = nd
-                    n = push(hd, hc, n, nd, a * ny + b)
-        return dist
-
-    return kernel
-
-
-_NUMBA_DIJKSTRA = None
-_NUMBA_DIJKSTRA_TRIED = False
+_DIJKSTRA = None
 
 
 def grid_distances(free: np.ndarray, h: float, seeds: np.ndarray, d0: np.ndarray) -> np.ndarray:
-    """:func:`grid_distances_scipy`, computed by a compiled Dijkstra on the grid itself (numba; no sparse
-    graph is built): the indoor lab's three fields cost about 1 ms each instead of 3."""
-    global _NUMBA_DIJKSTRA, _NUMBA_DIJKSTRA_TRIED
-    if not _NUMBA_DIJKSTRA_TRIED:
-        _NUMBA_DIJKSTRA, _NUMBA_DIJKSTRA_TRIED = _make_numba_dijkstra(), True
-    if _NUMBA_DIJKSTRA is None:  # pragma: no cover - numba is a declared dependency
+    """:func:`grid_distances_scipy`, computed by a compiled Dijkstra on the grid itself
+    (:mod:`stlplan._dijkstra`, numba; no sparse graph is built): the indoor lab's fields cost about a
+    third of scipy's."""
+    global _DIJKSTRA
+    if _DIJKSTRA is None:
+        try:
+            from ._dijkstra import kernel
+        except ImportError:  # pragma: no cover - numba is a declared dependency
+            kernel = False
+        _DIJKSTRA = kernel
+    if _DIJKSTRA is False:  # pragma: no cover
         return grid_distances_scipy(free, h, seeds, d0)
     seeds = np.asarray(seeds, np.int64).reshape(-1, 2)
-    return _NUMBA_DIJKSTRA(np.ascontiguousarray(free, bool), float(h), seeds[:, 0].copy(), seeds[:, 1].copy(),
-                           np.asarray(d0, float).copy())
+    return _DIJKSTRA(np.ascontiguousarray(free, bool), float(h), seeds[:, 0].copy(), seeds[:, 1].copy(),
+                     np.asarray(d0, float).copy())
 
 
 class CostToGo:
