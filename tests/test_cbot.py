@@ -297,3 +297,19 @@ def test_compiled_grid_dijkstra_matches_scipy(seed):
     seeds = np.argwhere(free)[:1]
     a, b = grid_distances(free, 0.2, seeds, np.zeros(1)), grid_distances_scipy(free, 0.2, seeds, np.zeros(1))
     assert np.allclose(np.nan_to_num(a, posinf=-1), np.nan_to_num(b, posinf=-1), rtol=0, atol=1e-12)
+
+
+def test_warm_up_compiles_the_kernels_even_from_a_cold_cache(tmp_path):
+    # a first compile of the cost-to-go kernel once ate warm_up's tiny plan's deadline, so the rollout kernel
+    # compiled inside the first timed solve instead (the demo's first run: 0.8 s)
+    import os
+    import subprocess
+    import sys
+
+    code = ("import stlplan.dynamics as D, stlplan.costtogo as C\n"
+            "from stlplan.planners import warm_up\n"
+            "warm_up()\n"
+            "assert D._NUMBA_ROLLOUT is not None and C._DIJKSTRA not in (None, False)\n")
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr

@@ -293,7 +293,14 @@ def warm_up() -> float:
     Sobol sets, the GP's LAPACK wrappers) with a tiny plan, so that timed solves measure
     planning, not one-time start-up. Returns the seconds it took."""
     t0 = time.perf_counter()
-    from ..scenario import scenario_from_dict
+    from ..costtogo import grid_distances
+    from ..dynamics import rollout_commands
+    from ..scenario import Unicycle, scenario_from_dict
+
+    # the compiled kernels first (numba compiles or loads them from its cache): a first compile can
+    # take longer than the plan's deadline below, which then would stop before using them
+    rollout_commands(np.zeros(5), np.zeros((2, 2)), 2, 0.1, Unicycle())
+    grid_distances(np.ones((3, 3), bool), 0.1, np.zeros((1, 2), int), np.zeros(1))
 
     sc = scenario_from_dict({"format": "stlplan.scenario/1", "name": "warm-up", "bounds": [0, 0, 4, 4],
                              "obstacles": [{"type": "box", "center": [2, 2], "size": [0.4, 0.4]}],
