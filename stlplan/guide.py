@@ -137,6 +137,8 @@ class SpaceTimeLead:
         layer are computed once per constraint set (cached on it), so leads
         from other nodes of the same search cost only their sweep.
         """
+        if shape not in ("early", "short"):
+            raise ValueError(f"shape must be 'early' or 'short', got {shape!r}")
         horizon = scenario.horizon if horizon is None else horizon
         grid = _LayerGrid.of(scenario, robot, cons, need, v_max, margin, h, tau, horizon, field)
         t_park = grid.park_from(t0)

@@ -262,11 +262,11 @@ def test_crowd_overrides_apply_from_crowd_min_constraints():
     alike = make_planner("cbot", lead_weight=7.0, lead_shape="short", crowd={})
     plain = make_planner("cbot", crowd={})
     a = crowded.plan(r, sc, cons, seed=2, deadline=10.0)
-    assert a and np.array_equal(a.states, alike.plan(r, sc, cons, seed=2, deadline=10.0).states)
+    assert a and a.stats["crowd"] and np.array_equal(a.states, alike.plan(r, sc, cons, seed=2, deadline=10.0).states)
     # under fewer constraints than crowd_min: the planner's own parameters
     fewer = make_planner("cbot", crowd={"lead_weight": 7.0, "lead_shape": "short"}, crowd_min=2)
     c = fewer.plan(r, sc, cons, seed=2, deadline=10.0)
-    assert c and np.array_equal(c.states, plain.plan(r, sc, cons, seed=2, deadline=10.0).states)
+    assert c and "crowd" not in c.stats and np.array_equal(c.states, plain.plan(r, sc, cons, seed=2, deadline=10.0).states)
 
 
 @pytest.mark.parametrize("kw, word", [({"crowd": {"nope": 1}}, "nope"), ({"crowd": {"lead_weight": "x"}}, "lead_weight"),

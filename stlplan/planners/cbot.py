@@ -41,9 +41,9 @@ so slowing down and waiting (``v_min = 0``) are possible.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
-import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -191,10 +191,12 @@ class CBOTParams:
         these parameters with the ``crowd`` overrides. Default
         (``CROWD``): the short, non-retreating lead, lead weight 4, 3 s
         lookahead and restarts every 1.5 s. Measured (bench/RESULTS.md
-        section 5): on the two hardest calls of a 50-robot cross-hall the
-        share solved within 3 s went from 1/8 and 2/8 to 8/8 and 6/8; a call
-        with fewer constraints (every call of teams up to 20) is unchanged.
-        ``{}`` turns it off.
+        section 5): on the three hardest calls of a 50-robot cross-hall pass
+        the share solved within 3 s went from 7/8, 0/8, 4/8 to 8/8, 8/8,
+        5/8, and PPcBOT solved 2-3 of 10 such scenarios instead of none; a
+        call with fewer constraints (every call of teams up to 20) is
+        unchanged. ``{}`` turns it off. Plans made so say ``crowd: True`` in
+        their stats.
     """
 
     n_samples: int = 10
@@ -416,7 +418,9 @@ class CBOTPlanner(LowLevelPlanner):
             deadline = Deadline(deadline)
         cons = constraints or ConstraintSet()
         if self.params.crowd and len(cons.items) >= self.params.crowd_min:
-            return self._crowded().plan(robot, scenario, cons, seed=seed, deadline=deadline, warm=warm)
+            lp = self._crowded().plan(robot, scenario, cons, seed=seed, deadline=deadline, warm=warm)
+            lp.stats["crowd"] = True
+            return lp
         with single_threaded_blas():
             if warm is not None and warm:
                 pb = _Problem(robot, scenario, cons, self.params)
