@@ -158,7 +158,6 @@ class CostToGo:
         self.h, self.x0, self.y0, self.nx, self.ny = h, xmin, ymin, nx, ny
         gx = xmin + h * np.arange(nx)
         gy = ymin + h * np.arange(ny)
-        X, Y = np.meshgrid(gx, gy, indexing="ij")
         free = _free_mask(scenario, shape, size, margin, h, gx, gy)
         goal = np.asarray(goal, float)
         # the grid's distances from a virtual source linked to the free cells around the goal (exact
@@ -177,6 +176,7 @@ class CostToGo:
             filled = dist[ii, jj] + dt_
             filled = np.where(reach, dist, filled + 2.0 * h)
         else:
+            X, Y = np.meshgrid(gx, gy, indexing="ij")
             filled = np.hypot(X - goal[0], Y - goal[1])
         self.field = filled
         self.goal = goal

@@ -149,24 +149,25 @@ class SpaceTimeLead:
         if grid.M <= m0:
             return None
         extra = int(round(slack / tau)) if shape == "short" else 0
-        sweep = None
-        for hh in ((hold, 0.0) if hold > 0.0 else (0.0,)):  # holding may be what made it impossible
-            sweep = grid.sweep(start, goal, m0, grid.M, hh, t_park, _dilate, extra)
-            if sweep is not None:
-                break
-        if sweep is None:
+
+        def sweep(M, grow):  # holding may be what made it impossible: then leave at once
+            for hh in ((hold, 0.0) if hold > 0.0 else (0.0,)):
+                layers = grid.sweep(start, goal, m0, M, hh, t_park, grow, extra)
+                if layers is not None:
+                    return layers
+            return None
+
+        layers = sweep(grid.M, _dilate)
+        if layers is None:
             return None
         allow = grid.allow(retreat)
         if allow is not None:
-            cap = min(grid.M, sweep[1] + int(math.ceil(retreat_wait / tau)))
-            for hh in ((hold, 0.0) if hold > 0.0 else (0.0,)):
-                kept = grid.sweep(start, goal, m0, cap, hh, t_park, lambda X: _grow(X, allow), extra)
-                if kept is not None:
-                    sweep = kept
-                    break
+            kept = sweep(min(grid.M, m0 + len(layers) - 1 + int(math.ceil(retreat_wait / tau))),
+                         lambda X: _grow(X, allow))
+            if kept is not None:
+                layers = kept
             else:
                 allow = None
-        layers, arrive = sweep
         if shape == "short":
             path = _shortest_walk(layers, start, goal, allow)
         else:
@@ -181,14 +182,19 @@ class SpaceTimeLead:
 _STEPS = [(di, dj) for di in (-1, 0, 1) for dj in (-1, 0, 1)]
 
 
+def _shift(di: int, dj: int, nx: int, ny: int):
+    """(src, dst): the slices of an (nx, ny) grid such that ``dst`` is ``src`` moved by step (di, dj)."""
+    src = (slice(max(0, -di), nx - max(0, di)), slice(max(0, -dj), ny - max(0, dj)))
+    dst = (slice(max(0, di), nx + min(0, di)), slice(max(0, dj), ny + min(0, dj)))
+    return src, dst
+
+
 def _grow(mask: np.ndarray, allow: dict) -> np.ndarray:
     """One layer's moves: stay, or step s from the cells where ``allow[s]`` permits it."""
-    nx, ny = mask.shape
     out = mask.copy()
     for (di, dj), A in allow.items():
-        src = mask & A
-        out[max(0, di):nx + min(0, di), max(0, dj):ny + min(0, dj)] |= \
-            src[max(0, -di):nx - max(0, di), max(0, -dj):ny - max(0, dj)]
+        src, dst = _shift(di, dj, *mask.shape)
+        out[dst] |= (mask & A)[src]
     return out
 
 
@@ -312,9 +318,9 @@ class _LayerGrid:
             self.act = act & (self.ihi >= self.ilo) & (self.jhi >= self.jlo)
 
     def sweep(self, start, goal, m0: int, M: int, hold: float, t_park: float, grow, extra: int = 0):
-        """(layers, arrive): the reachable cells of each layer from ``start`` at layer m0 until the first
-        layer that holds ``goal`` at or after ``t_park`` (then up to ``extra`` layers more, cut after the
-        last that holds it); None when no layer up to M does."""
+        """The reachable cells of each layer from ``start`` at layer m0 until the first layer that holds
+        ``goal`` at or after ``t_park`` (then up to ``extra`` layers more, cut after the last that holds
+        it; the arrival layer is m0 + len - 1); None when no layer up to M does."""
         tau = self.tau
         layers = []
         R = np.zeros(self.free.shape, bool)
@@ -350,7 +356,7 @@ class _LayerGrid:
         if arrive < 0:
             return None
         del layers[arrive - m0 + 1:]
-        return layers, arrive
+        return layers
 
     def walk_back(self, layers, goal, allow=None) -> np.ndarray:
         """From the goal in the last layer back to the first, each step to the predecessor (3 x 3, staying
@@ -388,8 +394,7 @@ class _LayerGrid:
             for di, dj in _STEPS:
                 if di or dj:
                     M = np.zeros((nx, ny), bool)
-                    src = (slice(max(0, -di), nx - max(0, di)), slice(max(0, -dj), ny - max(0, dj)))
-                    dst = (slice(max(0, di), nx + min(0, di)), slice(max(0, dj), ny + min(0, dj)))
+                    src, dst = _shift(di, dj, nx, ny)
                     M[src] = F[dst] <= F[src] + retreat
                     A[di, dj] = M
             cache[retreat] = A
