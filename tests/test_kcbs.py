@@ -12,10 +12,10 @@ from stlplan.constraints import ConstraintSet
 from stlplan.planners import make_planner, planner_names
 from stlplan.planners.base import LowLevelPlan, LowLevelPlanner, register
 from stlplan.planners.kcbs import conflict_constraint
-from stlplan.planners.prioritized import priority_order
+from stlplan.planners.prioritized import endpoint_blocking, priority_order
 from stlplan.planners.spec import spec_constraints
 from stlplan.result import Status
-from stlplan.scenario import Robot, Scenario
+from stlplan.scenario import BoxObstacle, Robot, Scenario
 from stlplan.verify import verify
 
 MULTI = ("stlcbot", "kcbot", "stlrrt", "krrt", "ppcbot", "pprrt")
@@ -248,11 +248,66 @@ def test_spec_avoid_region_is_enforced():
 
 
 # --------------------------------------------------------------------------- prioritized planning
-def test_priority_is_longest_lower_bound_first():
-    sc = _sc([Robot("a", (-1.0, 0.0, 0.0), (1.0, 0.0)), Robot("b", (-3.0, 2.0, 0.0), (3.0, 2.0)),
-              Robot("c", (0.0, -3.0, 0.0), (0.0, 0.0))])
+def _three():
+    return [Robot("a", (-1.0, 0.0, 0.0), (1.0, 0.0)), Robot("b", (-3.0, 2.0, 0.0), (3.0, 2.0)),
+            Robot("c", (0.0, -3.0, 0.0), (0.0, 0.0))]
+
+
+def test_priority_length_rule_is_longest_lower_bound_first():
+    sc = _sc(_three())
+    assert priority_order(sc, rule="length") == [1, 2, 0]
+    assert priority_order(sc, rule="length", quick=True) == [1, 2, 0]
+    with pytest.raises(ValueError, match="rule"):
+        priority_order(sc, rule="shortest")
+
+
+def test_priority_blocking_rule_parks_late_and_leaves_early():
+    # c's goal (0, 0) is on a's path: c goes after a although its path is longer
+    sc = _sc(_three())
+    starts, goals, lengths = endpoint_blocking(sc, narrow=None)
+    assert starts.tolist() == [0, 0, 0] and goals.tolist() == [0, 0, 1]
+    assert np.allclose(lengths, [2.0, 6.0, 3.0])
+    assert priority_order(sc, narrow=None) == [1, 0, 2]
+    assert priority_order(sc, narrow=None, quick=True) == [1, 0, 2]
+    # d starts on b's path (and a short one): d goes first, before the longest
+    sc = _sc(_three() + [Robot("d", (0.5, 2.0, 0.0), (0.5, 3.9))])
+    starts, goals, _ = endpoint_blocking(sc, narrow=None)
+    assert starts.tolist() == [0, 0, 0, 1] and goals.tolist() == [0, 0, 1, 0]
+    assert priority_order(sc, narrow=None) == [3, 1, 0, 2]
+    # members: only their paths count
+    assert priority_order(sc, [0, 2], narrow=None) == [0, 2]
+    assert priority_order(sc, [1, 2], narrow=None) == [1, 2]
+
+
+def test_blocking_counts_only_narrow_places():
+    # in the open (3.8 m from the bounds) c's goal does not count: the order is by length
+    sc = _sc(_three())
+    assert endpoint_blocking(sc)[1].tolist() == [0, 0, 0]
     assert priority_order(sc) == [1, 2, 0]
-    assert priority_order(sc, quick=True) == [1, 2, 0]
+    # walls 1 m above and below a's path make (0, 0) a corridor spot: c's goal there counts, and c,
+    # coming round the lower wall, passes a's start (-1, 0): a first, c last
+    walls = (BoxObstacle((0.0, 1.5), (1.0, 1.0)), BoxObstacle((0.0, -1.5), (1.0, 1.0)))
+    rob = [Robot("a", (-1.0, 0.0, 0.0), (1.0, 0.0)), Robot("b", (-3.0, 2.5, 0.0), (3.0, 2.5)),
+           Robot("c", (-3.0, -3.0, 0.0), (0.0, 0.0))]
+    sc = Scenario("w", (-4, -4, 4, 4), tuple(rob), obstacles=walls, dt=0.1, horizon=40.0, goal_radius=0.3,
+                  epsilon=0.05)
+    assert endpoint_blocking(sc)[0].tolist() == [1, 0, 0]
+    assert endpoint_blocking(sc)[1].tolist() == [0, 0, 1]
+    assert priority_order(sc) == [0, 1, 2]
+    assert priority_order(sc, rule="length") == [1, 2, 0]
+
+
+def test_endpoint_blocking_goes_around_obstacles():
+    # a wall x in [-0.5, 0.5], y in [-2, 3.5] stands between a's start and goal: a's shortest path
+    # passes under it, by e's start (-0.9, -2.4), which is far off the straight line (the straight-line test
+    # with quick=True says "not on the path")
+    wall = BoxObstacle((0.0, 0.75), (1.0, 5.5))
+    rob = [Robot("a", (-3.0, 0.0, 0.0), (3.0, 0.0)), Robot("e", (-0.9, -2.4, 0.0), (-3.5, -3.5))]
+    sc = Scenario("w", (-4, -4, 4, 4), tuple(rob), obstacles=(wall,), dt=0.1, horizon=40.0, goal_radius=0.3,
+                  epsilon=0.05)
+    assert endpoint_blocking(sc, narrow=None)[0].tolist() == [0, 1]
+    assert endpoint_blocking(sc, narrow=None, quick=True)[0].tolist() == [0, 0]
+    assert endpoint_blocking(sc)[0].tolist() == [0, 1]  # 0.2 m from the wall: narrow
 
 
 def test_pp_with_the_double_waits_for_higher_priority():
@@ -319,9 +374,11 @@ def test_still_valid_checks_guards_and_pairwise_rules():
 
 def test_parameters_are_checked_and_policies_run():
     for bad in ({"detection": "nope"}, {"focal_weight": 0.5}, {"conflict_order": "x"}, {"restart_on": "x"},
-                {"avoid": "x"}):
+                {"avoid": "x"}, {"avoid_time": 0.0}):
         with pytest.raises(ValueError):
             make_planner("stlcbot", **bad)
+    with pytest.raises(ValueError, match="order"):
+        make_planner("ppcbot", order="random")
     # values must have their field's type (ints count as floats, numpy numbers as numbers; bools are not numbers)
     for bad in ({"merge_bound": 2.5}, {"focal_weight": "1.2"}, {"lazy_children": "yes"}, {"merge_bound": True},
                 {"tree_time": "10"}, {"low_level_params": [1]}):
@@ -335,6 +392,20 @@ def test_parameters_are_checked_and_policies_run():
                {"lazy_children": False}, {"avoid": "root"}, {"avoid": "all"}, {"avoid": "conflicts"}):
         res = make_planner("stlcbot", low_level="test-straight", **kw).solve(sc, seed=0, time_limit=10.0)
         assert res.status == Status.SOLVED and _conflict_free(sc, res)
+
+
+def test_auto_avoidance_replans_only_crowded_roots():
+    sc = _cross()  # the plain root has a conflict: 0.5 per robot
+    quiet = make_planner("stlcbot", low_level="test-straight", crowd_conflicts=0.5).solve(sc, seed=0, time_limit=10.0)
+    assert quiet.status == Status.SOLVED and "crowd_roots" not in quiet.stats
+    crowd = make_planner("stlcbot", low_level="test-straight", crowd_conflicts=0.4).solve(sc, seed=0, time_limit=10.0)
+    assert crowd.status == Status.SOLVED and _conflict_free(sc, crowd)
+    assert crowd.stats["crowd_roots"] == 1
+    # the avoiding root waits for the robot planned first: no conflict is left to split
+    assert crowd.stats["conflicts"] == 0 and quiet.stats["conflicts"] >= 1
+    off = make_planner("stlcbot", low_level="test-straight", avoid="none", crowd_conflicts=0.0).solve(
+        sc, seed=0, time_limit=10.0)
+    assert "crowd_roots" not in off.stats
 
 
 # --------------------------------------------------------------------------- every environment

@@ -92,15 +92,25 @@ Lazy children (``lazy_children``)
     parent's cost and conflicts) and planned only if it is popped. On
     cross-hall and bugtrap teams of 20-50 robots (bench/RESULTS.md) this cut
     the runtime in 5 of 7 cases, and solved one that timed out without it.
-Conflict avoidance (``avoid``, off by default)
+Conflict avoidance (``avoid``; default: at crowded roots)
     The soft tie-breaking of a conflict avoidance table: the root's robots
     (``"root"``) or also every replan (``"all"``) first try to avoid the
     other robots' current plans within ``avoid_time``; ``"conflicts"``: a
     replan first tries to resolve all its robot's conflicts in the node at
-    once. The extra constraints never enter a node. Measured (bench/
-    RESULTS.md): fewer constraint-tree nodes, but 3-9 % longer paths
-    (``root``, ``all``) or mixed runtimes (``conflicts``), and 50 robots in
-    the cross-hall stay out of reach; so it is off.
+    once. The extra constraints never enter a node. The root's robots go in
+    :func:`~stlplan.planners.prioritized.priority_order` (robots that start
+    in others' way first, robots that park in others' way last), so in a
+    crowd the root is close to a prioritized-planning pass and the search
+    resolves what that pass left. ``"auto"`` (default): the root is first
+    planned plainly (every robot alone); when it has more than
+    ``crowd_conflicts`` (4) conflicts per robot it is planned again with
+    avoidance, each robot's plain plan as its fallback. Measured (bench/
+    RESULTS.md, sections 2 and 6): avoidance costs length where plain K-CBS
+    copes (3-9 % longer paths in small teams with 1 s attempts; +5-11 % in
+    the 50-robot empty map, +3-7 % in the 50-robot bugtrap, with 5 s ones),
+    while in the 50-robot cross-hall, whose plain roots have 5.3-5.5
+    conflicts per robot (bugtrap 50: 2.6, cross-hall 30: 3.0, empty 50:
+    0.7-1.5), plain K-CBS never finishes and the avoiding root is solved.
 
 Result stats: ``ct_nodes`` (nodes generated), ``ct_expansions`` (nodes
 expanded), ``conflicts`` (conflicts resolved by splitting or merging),
@@ -109,7 +119,7 @@ not plan), ``restarts``, ``low_level_calls``, ``low_level_failures``,
 ``samples`` and ``expansions`` (sums of the low-level planners' own
 ``samples`` and ``expansions``, or their ``tree_nodes - 1`` where they do not
 count expansions), ``detect_s`` (seconds in conflict
-detection).
+detection), ``crowd_roots`` (roots planned again with avoidance, where any).
 """
 
 from __future__ import annotations
@@ -225,9 +235,16 @@ class KCBSParams:
         ``"conflicts"``: a replan first tries to meet, besides its branch
         constraints, the constraints a split would add for every conflict the
         robot has in the node (all of them resolved at once when it
-        succeeds). ``"root"``: only at the root; ``"none"``: plain K-CBS.
-    avoid_time : float
-        Seconds of one avoiding attempt.
+        succeeds). ``"root"``: only at the root; ``"none"``: plain K-CBS;
+        ``"auto"``: ``"root"`` when the plain root is crowded (more than
+        ``crowd_conflicts`` conflicts per robot), else ``"none"``.
+    avoid_time : float or None
+        Seconds of one avoiding attempt (None: ``low_level_time``; in the
+        50-robot cross-hall 1 s attempts left two of four roots with too many
+        conflicts to finish, 5 s ones none).
+    crowd_conflicts : float
+        ``avoid="auto"``: a root (every robot planned alone) with more than
+        this many conflicts per robot is planned again with avoidance.
     joint_max : int
         Meta-robots of at most this many members are first planned in their
         composite state (:mod:`stlplan.planners.cbot_group`, cBOT low level
@@ -263,14 +280,17 @@ class KCBSParams:
     order_window: float = 1.0
     merge_on_deadlock: bool = True
     yield_span: float | None = None
-    avoid: str = "none"
-    avoid_time: float = 1.0
+    avoid: str = "auto"
+    avoid_time: float | None = None
+    crowd_conflicts: float = 4.0
     lazy_children: bool = True
     joint_max: int = 4
 
     def __post_init__(self):
-        if self.avoid not in ("all", "conflicts", "root", "none"):
-            raise ValueError(f"avoid must be 'all', 'conflicts', 'root' or 'none', got {self.avoid!r}")
+        if self.avoid not in ("auto", "all", "conflicts", "root", "none"):
+            raise ValueError(f"avoid must be 'auto', 'all', 'conflicts', 'root' or 'none', got {self.avoid!r}")
+        if self.avoid_time is not None and not self.avoid_time > 0:
+            raise ValueError(f"avoid_time must be > 0 or None, got {self.avoid_time!r}")
         if not self.focal_weight >= 1.0:
             raise ValueError(f"focal_weight must be >= 1, got {self.focal_weight!r}")
         if self.detection not in ("stl", "intersect"):
@@ -395,7 +415,7 @@ def plan_group(team: Team, members, cons, *, seed: int, orders: int = 6, start_g
         plans = _plan_joint(team, members, cons, seed=seed, mode=mode, between=between)
         if plans is not None:
             return plans
-    first = priority_order(sc, members, quick=team.deadline.remaining() < 2.0)
+    first = priority_order(sc, members, quick=team.deadline.remaining() < 2.0, rule="length")
     tried = [first, first[::-1]]
     rng = np.random.default_rng(derive_seed(seed, 0x6A))
     guarded: set[int] = set()
@@ -439,6 +459,8 @@ class _Search:
         self.ids = itertools.count()
         order = P.conflict_order or ("robustness-window" if P.detection == "stl" else "earliest")
         self.order = {"robustness": "stl", "robustness-window": "stl-window", "earliest": "intersect"}[order]
+        self.avoid = P.avoid
+        self.avoid_time = P.low_level_time if P.avoid_time is None else P.avoid_time
 
     # ------------------------------------------------------------------ helpers
     def _detect(self, plans, involving=None) -> list[Conflict]:
@@ -453,11 +475,12 @@ class _Search:
         self.stats["detect_s"] += self.team.deadline.elapsed() - t0
         return out
 
-    def _finish_node(self, node: _Node, parent: _Node | None, changed) -> _Node:
+    def _finish_node(self, node: _Node, parent: _Node | None, changed, conflicts=None) -> _Node:
+        """Cost, length, conflicts (``conflicts``: a root's, when known) and id of a new node."""
         node.cost = float(sum(p.arrival for p in node.plans))
         node.length = float(sum(p.path_length() for p in node.plans))
         if parent is None:
-            node.conflicts = self._detect(node.plans)
+            node.conflicts = self._detect(node.plans) if conflicts is None else conflicts
         else:
             keep = [c for c in parent.conflicts if c.i not in changed and c.j not in changed]
             node.conflicts = sorted(keep + self._detect(node.plans, involving=changed),
@@ -477,16 +500,16 @@ class _Search:
         if len(members) == 1:
             r = members[0]
             warm = current[r] if (current is not None and P.warm_replan) else None
-            if P.avoid in ("all", "conflicts") and current is not None:
+            if self.avoid in ("all", "conflicts") and current is not None:
                 sc = self.team.scenario
-                if P.avoid == "all":
+                if self.avoid == "all":
                     others = [q for q in range(len(current)) if q != r]
                     soft = [trajectory_constraint(sc, q, current[q]) for q in others]
                 else:  # every conflict of r in this node, as the constraint a split would add
                     pad = P.pad_steps * sc.dt
                     soft = [conflict_constraint(sc, c, c.j if c.i == r else c.i, current[c.j if c.i == r else c.i],
                                                 pad, P.yield_span) for c in (conflicts or ()) if r in (c.i, c.j)]
-                lp = self.team.plan(r, tuple(cons[r]) + tuple(soft), seed, warm=warm, call_time=P.avoid_time,
+                lp = self.team.plan(r, tuple(cons[r]) + tuple(soft), seed, warm=warm, call_time=self.avoid_time,
                                     soft=True)
                 if lp:
                     return {r: lp}
@@ -537,26 +560,11 @@ class _Search:
         deadline = team.deadline
         tree_deadline = deadline.sub(P.tree_time) if P.tree_time else deadline
         pad = P.pad_steps * sc.dt
-        plans = [None] * N
-        soft_root = P.avoid in ("root", "all")
-        order = priority_order(sc, quick=True) if soft_root else range(N)
-        done = []
-        for r in order:
-            s_r = derive_seed(seed, restart, 0, r)
-            lp = None
-            if soft_root and done:
-                soft = [trajectory_constraint(sc, q, plans[q]) for q in done]
-                lp = team.plan(r, soft, s_r, call_time=P.avoid_time, soft=True)
-            if not lp:
-                lp = team.plan(r, (), s_r)
-            if not lp:
-                if deadline.expired():
-                    return Status.TIMEOUT, "root"
-                return Status.FAILED, f"root: {sc.robots[r].name} could not be planned ({lp.message or lp.status})"
-            plans[r] = lp
-            done.append(r)
+        plans, why, known = self._root(seed, restart)
+        if plans is None:
+            return why
         root = _Node(plans, [() for _ in range(N)], [frozenset([r]) for r in range(N)], {}, [])
-        root = self._finish_node(root, None, ())
+        root = self._finish_node(root, None, (), known)
         open_: list = [(root.key(), root)]
         generated = 1
         while open_:
@@ -621,6 +629,57 @@ class _Search:
                     heapq.heappush(open_, (child.key(), child))
                     generated += 1
         return Status.FAILED, "open list empty"
+
+    def _root(self, seed: int, restart: int):
+        """(plans, None, conflicts or None), or (None, (status, reason), None) when a robot cannot
+        be planned.
+
+        ``avoid="auto"``: every robot alone; when that root has more than
+        ``crowd_conflicts`` conflicts per robot, the root is planned again
+        with avoidance (each robot's plan alone is its fallback)."""
+        P, team = self.P, self.team
+        N = len(team.scenario.robots)
+        if self.avoid != "auto":
+            return (*self._plan_root(seed, restart, soft=self.avoid in ("root", "all")), None)
+        alone, why = self._plan_root(seed, restart, soft=False)
+        if alone is None:
+            return None, why, None
+        conflicts = self._detect(alone)
+        if len(conflicts) <= P.crowd_conflicts * N:
+            return alone, None, conflicts
+        self.stats["crowd_roots"] = self.stats.get("crowd_roots", 0) + 1
+        return (*self._plan_root(seed, restart, soft=True, alone=alone), None)
+
+    def _plan_root(self, seed: int, restart: int, *, soft: bool, alone=None):
+        """Every robot alone (``soft=False``, index order) or, with ``soft``, in
+        :func:`~stlplan.planners.prioritized.priority_order`, each first trying to avoid the
+        robots planned before it within ``avoid_time`` (else its plan of ``alone``, if given,
+        or a plan alone)."""
+        team = self.team
+        sc = team.scenario
+        deadline = team.deadline
+        N = len(sc.robots)
+        plans = [None] * N
+        order = priority_order(sc, quick=True) if soft else range(N)
+        done = []
+        for r in order:
+            s_r = derive_seed(seed, restart, 0, r)
+            lp = None
+            if soft and done:
+                cons = [trajectory_constraint(sc, q, plans[q]) for q in done]
+                lp = team.plan(r, cons, s_r, call_time=self.avoid_time, soft=True)
+            if not lp and alone is not None:
+                lp = alone[r]
+            if not lp:
+                lp = team.plan(r, (), s_r)
+            if not lp:
+                if deadline.expired():
+                    return None, (Status.TIMEOUT, "root")
+                return None, (Status.FAILED, f"root: {sc.robots[r].name} could not be planned "
+                                             f"({lp.message or lp.status})")
+            plans[r] = lp
+            done.append(r)
+        return plans, None
 
     def _child(self, node: _Node, c: Conflict, a: int, b: int, count: int, seed: int, pad: float):
         """The child of ``node`` in which robot ``a`` (its meta-robot) avoids ``b`` over conflict ``c``."""

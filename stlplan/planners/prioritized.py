@@ -6,11 +6,14 @@ planned before it as a moving obstacle (a
 :class:`~stlplan.constraints.MovingFootprint` over that robot's whole plan,
 ``t_e = inf``: it keeps resting at its goal after arrival).
 
-Order
-    Longest lower-bound path first
+Order (``order``)
+    ``"blocking"`` (default, :func:`priority_order`): robots whose starts
+    lie on many other robots' shortest paths first, robots whose goals do
+    last, ties by the longest lower-bound path
     (:func:`stlplan.geometry.shortest_path_length` from start to goal around
-    the inflated obstacles), ties by robot index; straight-line distance
-    instead when the time limit is under ``quick_order_below`` seconds.
+    the inflated obstacles) and by index; ``"length"``: by the lower bound
+    alone. Straight-line distances instead when the time limit is under
+    ``quick_order_below`` seconds.
 Robots not planned yet
     A robot planned early knows nothing about the later ones, so it may drive
     over a later robot's start before that robot could move away. The rule
@@ -51,7 +54,7 @@ import numpy as np
 
 from ..conflicts import detect_conflicts, rule_conflicts
 from ..constraints import ConstraintSet, MovingFootprint
-from ..geometry import shortest_path_length
+from ..geometry import World, shortest_path_length
 from ..result import Result, Status, Trajectory
 from ..scenario import Scenario
 from .base import (Deadline, LowLevelPlan, LowLevelPlanner, Planner, make_planner, meets_reach, plan_with_visits,
@@ -59,7 +62,8 @@ from .base import (Deadline, LowLevelPlan, LowLevelPlanner, Planner, make_planne
 from .spec import spec_constraints
 
 __all__ = ["PPParams", "PrioritizedPlanner", "Team", "plan_in_order", "still_valid", "trajectory_constraint",
-           "rule_constraints", "start_guard_constraint", "derive_seed", "priority_order", "low_level_for"]
+           "rule_constraints", "start_guard_constraint", "derive_seed", "priority_order", "endpoint_blocking",
+           "low_level_for"]
 
 
 # --------------------------------------------------------------------------- seeds
@@ -156,13 +160,94 @@ class Team:
         return Result(sc.name, name, status, trajs, message=msg, stats={**self.stats, **(stats or {})})
 
 
-def priority_order(scenario: Scenario, members=None, *, quick: bool = False) -> list[int]:
-    """Members (default: all robots) by longest lower-bound path first, ties by index.
+def endpoint_blocking(scenario: Scenario, members=None, *, quick: bool = False, width: float = 1.0,
+                      narrow: float | None = 2.0):
+    """How often each member's start and goal lie on the other members' shortest paths in narrow places.
 
-    The bound is :func:`stlplan.geometry.shortest_path_length` (a visibility
+    A point ``p`` counts as on robot ``a``'s path when it lies within about
+    ``width`` of it: with ``l1 = d(start_a, p)``, ``l2 = d(p, goal_a)`` and
+    ``L = d(start_a, goal_a)``, the detour ``l1 + l2 - L`` is at most
+    ``width^2 / 2 (1 / l1 + 1 / l2)`` (the detour of a point at distance
+    ``w`` beside a straight path is ``w^2 / 2 (1 / l1 + 1 / l2)`` to first
+    order). ``d`` is the geodesic grid distance around the obstacles
+    (:class:`~stlplan.costtogo.CostToGo` fields from every member's start
+    and goal, 2 per robot, about 5 ms each on the 30 m maps), or with
+    ``quick`` the straight-line distance.
+
+    Only starts and goals in narrow places count: where the footprint's
+    clearance to the static obstacles and the bounds is below ``narrow``
+    metres (None: everywhere). A robot standing in the open costs the
+    robots that pass it a small detour; one standing in a corridor closes
+    part of it. Without such points no distance field is built.
+
+    Returns
+    -------
+    (starts, goals, lengths) : arrays over ``members`` (in their order):
+        ``starts[k]``: members whose path passes member k's start;
+        ``goals[k]``: members whose path passes member k's goal;
+        ``lengths[k]``: d(start_k, goal_k).
+    """
+    from ..costtogo import CostToGo
+
+    members = list(range(len(scenario.robots))) if members is None else list(members)
+    R = [scenario.robots[k] for k in members]
+    S = np.array([r.start_xy for r in R], float).reshape(-1, 2)
+    G = np.array([r.goal_xy for r in R], float).reshape(-1, 2)
+    P = np.concatenate([S, G])
+    n = len(R)
+    counts = np.ones(2 * n, bool)  # which points may count
+    if narrow is not None:
+        world = World(scenario)
+        for k, r in enumerate(R + R):
+            p = P[k:k + 1]
+            counts[k] = min(world.static_clearance(p, r.shape, r.size)[0],
+                            world.bounds_clearance(p, r.shape, r.size)[0]) < narrow
+    if not counts.any():
+        lengths = np.array([float(np.hypot(*(r.goal_xy - r.start_xy))) if quick else
+                            shortest_path_length(scenario, r.start_xy, r.goal_xy, r.shape, r.size) for r in R])
+        return np.zeros(n, int), np.zeros(n, int), lengths
+    if quick or not scenario.obstacles:
+        d_s = np.hypot(*(S[:, None, :] - P[None]).transpose(2, 0, 1))  # (n, 2n): from a's start to every point
+        d_g = np.hypot(*(G[:, None, :] - P[None]).transpose(2, 0, 1))
+    else:
+        d_s = np.empty((n, 2 * n))
+        d_g = np.empty((n, 2 * n))
+        for a, r in enumerate(R):
+            d_s[a] = CostToGo(scenario, r.start_xy, r.shape, r.size)(P)
+            d_g[a] = CostToGo(scenario, r.goal_xy, r.shape, r.size)(P)
+    lengths = d_g[np.arange(n), np.arange(n)]  # d(goal_a, start_a)
+    tiny = 1e-9
+    allowed = 0.5 * width * width * (1.0 / np.maximum(d_s, tiny) + 1.0 / np.maximum(d_g, tiny))
+    on = d_s + d_g - lengths[:, None] <= allowed  # on[a, p]: point p on a's path
+    on[np.arange(n), np.arange(n)] = False  # a robot's own start and goal
+    on[np.arange(n), n + np.arange(n)] = False
+    on &= counts[None, :]
+    return on[:, :n].sum(0), on[:, n:].sum(0), lengths
+
+
+def priority_order(scenario: Scenario, members=None, *, quick: bool = False, rule: str = "blocking",
+                   width: float = 1.0, narrow: float | None = 2.0) -> list[int]:
+    """Members (default: all robots) in priority order, highest first.
+
+    ``rule="length"``: longest lower-bound path first, ties by index. The
+    bound is :func:`stlplan.geometry.shortest_path_length` (a visibility
     graph around the inflated obstacles; building it costs up to a second on
     a cluttered map), or with ``quick`` the straight-line distance.
+
+    ``rule="blocking"`` (default): by ``goals - starts`` of
+    :func:`endpoint_blocking` (``width``, ``narrow`` and ``quick`` passed on), then as
+    ``"length"``. A robot whose start lies on many other robots' paths goes
+    early (it leaves before they come), one whose goal lies on many paths
+    goes late (it parks there after they have passed). In PP every robot
+    planned before robot ``q`` treats ``q`` as absent, and every robot
+    after it treats ``q``'s plan as an obstacle, parked at its goal for
+    good: a goal in a corridor parked early walls it off, a start in a
+    corridor crossed early traps its robot. On the 50-robot cross-hall
+    (bench/RESULTS.md, section 6) this order took PPcBOT from 5 of 10 to
+    10 of 10 in one sitting.
     """
+    if rule not in ("blocking", "length"):
+        raise ValueError(f"rule must be 'blocking' or 'length', got {rule!r}")
     members = list(range(len(scenario.robots))) if members is None else list(members)
     lb = {}
     for k in members:
@@ -171,7 +256,11 @@ def priority_order(scenario: Scenario, members=None, *, quick: bool = False) -> 
             lb[k] = float(np.hypot(*(r.goal_xy - r.start_xy)))
         else:
             lb[k] = shortest_path_length(scenario, r.start_xy, r.goal_xy, r.shape, r.size)
-    return sorted(members, key=lambda k: (-lb[k], k))
+    if rule == "length" or len(members) < 2:
+        return sorted(members, key=lambda k: (-lb[k], k))
+    starts, goals, _ = endpoint_blocking(scenario, members, quick=quick, width=width, narrow=narrow)
+    score = {k: int(goals[a] - starts[a]) for a, k in enumerate(members)}
+    return sorted(members, key=lambda k: (score[k], -lb[k], k))
 
 
 def plan_in_order(team: Team, order, base_cons, *, seed: int, guarded=frozenset(), start_guard: float = 3.0,
@@ -292,6 +381,8 @@ class PPParams:
         Its parameters, passed through.
     low_level_time : float
         Seconds per low-level call (capped by the time left).
+    order : str
+        The first order: ``"blocking"`` or ``"length"`` (:func:`priority_order`'s ``rule``).
     max_restarts : int
         Restarts after a failed attempt (guard the failed robot, or a new
         random order); then ``failed``.
@@ -318,12 +409,17 @@ class PPParams:
     low_level: str = "cbot"
     low_level_params: dict = field(default_factory=dict)
     low_level_time: float = 5.0
+    order: str = "blocking"
     max_restarts: int = 100
     start_guard: float = 3.0
     quick_order_below: float = 2.0
     small_team: int = 4
     reuse: bool = True
     promote: bool = True
+
+    def __post_init__(self):
+        if self.order not in ("blocking", "length"):
+            raise ValueError(f"order must be 'blocking' or 'length', got {self.order!r}")
 
 
 class PrioritizedPlanner(Planner):
@@ -337,7 +433,7 @@ class PrioritizedPlanner(Planner):
         team = Team(scenario, low, deadline, P.low_level_time)
         N = len(scenario.robots)
         rng = np.random.default_rng(derive_seed(seed, 0x5050))
-        order = priority_order(scenario, quick=deadline.remaining() < P.quick_order_below)
+        order = priority_order(scenario, quick=deadline.remaining() < P.quick_order_below, rule=P.order)
         guarded: set[int] = set()
         base = [[] for _ in range(N)]
         restarts = 0
