@@ -264,14 +264,13 @@ def test_priority_length_rule_is_longest_lower_bound_first():
 def test_priority_blocking_rule_parks_late_and_leaves_early():
     # c's goal (0, 0) is on a's path: c goes after a although its path is longer
     sc = _sc(_three())
-    starts, goals, lengths = endpoint_blocking(sc, narrow=None)
+    starts, goals = endpoint_blocking(sc, narrow=None)
     assert starts.tolist() == [0, 0, 0] and goals.tolist() == [0, 0, 1]
-    assert np.allclose(lengths, [2.0, 6.0, 3.0])
     assert priority_order(sc, narrow=None) == [1, 0, 2]
     assert priority_order(sc, narrow=None, quick=True) == [1, 0, 2]
     # d starts on b's path (and a short one): d goes first, before the longest
     sc = _sc(_three() + [Robot("d", (0.5, 2.0, 0.0), (0.5, 3.9))])
-    starts, goals, _ = endpoint_blocking(sc, narrow=None)
+    starts, goals = endpoint_blocking(sc, narrow=None)
     assert starts.tolist() == [0, 0, 0, 1] and goals.tolist() == [0, 0, 1, 0]
     assert priority_order(sc, narrow=None) == [3, 1, 0, 2]
     # members: only their paths count

@@ -660,6 +660,9 @@ class _Search:
         deadline = team.deadline
         N = len(sc.robots)
         plans = [None] * N
+        # straight-line distances: the measured setting (10/10 crowded cross-halls); with the grid's
+        # geodesic distances, whose 16-neighbour metric blurs the order's 1 m tube, one of three
+        # (bench/RESULTS.md, section 6)
         order = priority_order(sc, quick=True) if soft else range(N)
         done = []
         for r in order:

@@ -182,10 +182,9 @@ def endpoint_blocking(scenario: Scenario, members=None, *, quick: bool = False, 
 
     Returns
     -------
-    (starts, goals, lengths) : arrays over ``members`` (in their order):
+    (starts, goals) : int arrays over ``members`` (in their order):
         ``starts[k]``: members whose path passes member k's start;
-        ``goals[k]``: members whose path passes member k's goal;
-        ``lengths[k]``: d(start_k, goal_k).
+        ``goals[k]``: members whose path passes member k's goal.
     """
     from ..costtogo import CostToGo
 
@@ -195,17 +194,15 @@ def endpoint_blocking(scenario: Scenario, members=None, *, quick: bool = False, 
     G = np.array([r.goal_xy for r in R], float).reshape(-1, 2)
     P = np.concatenate([S, G])
     n = len(R)
-    counts = np.ones(2 * n, bool)  # which points may count
+    counts = np.ones(2 * n, bool)  # which points may count: counts[k] start k, counts[n + k] goal k
     if narrow is not None:
         world = World(scenario)
-        for k, r in enumerate(R + R):
-            p = P[k:k + 1]
-            counts[k] = min(world.static_clearance(p, r.shape, r.size)[0],
-                            world.bounds_clearance(p, r.shape, r.size)[0]) < narrow
+        for k, r in enumerate(R):
+            ends = P[[k, n + k]]
+            cl = np.minimum(world.static_clearance(ends, r.shape, r.size), world.bounds_clearance(ends, r.shape, r.size))
+            counts[[k, n + k]] = cl < narrow
     if not counts.any():
-        lengths = np.array([float(np.hypot(*(r.goal_xy - r.start_xy))) if quick else
-                            shortest_path_length(scenario, r.start_xy, r.goal_xy, r.shape, r.size) for r in R])
-        return np.zeros(n, int), np.zeros(n, int), lengths
+        return np.zeros(n, int), np.zeros(n, int)
     if quick or not scenario.obstacles:
         d_s = np.hypot(*(S[:, None, :] - P[None]).transpose(2, 0, 1))  # (n, 2n): from a's start to every point
         d_g = np.hypot(*(G[:, None, :] - P[None]).transpose(2, 0, 1))
@@ -222,7 +219,7 @@ def endpoint_blocking(scenario: Scenario, members=None, *, quick: bool = False, 
     on[np.arange(n), np.arange(n)] = False  # a robot's own start and goal
     on[np.arange(n), n + np.arange(n)] = False
     on &= counts[None, :]
-    return on[:, :n].sum(0), on[:, n:].sum(0), lengths
+    return on[:, :n].sum(0), on[:, n:].sum(0)
 
 
 def priority_order(scenario: Scenario, members=None, *, quick: bool = False, rule: str = "blocking",
@@ -258,7 +255,7 @@ def priority_order(scenario: Scenario, members=None, *, quick: bool = False, rul
             lb[k] = shortest_path_length(scenario, r.start_xy, r.goal_xy, r.shape, r.size)
     if rule == "length" or len(members) < 2:
         return sorted(members, key=lambda k: (-lb[k], k))
-    starts, goals, _ = endpoint_blocking(scenario, members, quick=quick, width=width, narrow=narrow)
+    starts, goals = endpoint_blocking(scenario, members, quick=quick, width=width, narrow=narrow)
     score = {k: int(goals[a] - starts[a]) for a, k in enumerate(members)}
     return sorted(members, key=lambda k: (score[k], -lb[k], k))
 
