@@ -14,6 +14,7 @@ Usage::
     python bench/bench_multi.py --planners stlcbot --sizes 2,4,12 --seeds 0-2
     python bench/bench_multi.py --out bench/out/multi.jsonl --table     # markdown table of what is there
     python bench/bench_multi.py --out bench/out/multi.jsonl --plot bench/multi.png
+    python bench/bench_multi.py --out bench/out/multi.jsonl --kinds     # cBOT-based vs RRT-based lengths
 
 Each run is executed in a child process with a hard wall-clock guard of
 ``time_limit + 30`` s, so one planner that overruns or crashes cannot stop
@@ -171,6 +172,26 @@ def pivot(recs) -> str:
     return "\n".join(out)
 
 
+def kinds(recs) -> str:
+    """The target "cBOT-based paths shorter than RRT-based ones": per map and team size where both kinds
+    have a verified run, the worst cBOT-based planner's median length ratio against the best RRT-based one."""
+    s = summarize(recs)
+    out = []
+    for env in [e for e in ENVS if any(k[0] == e for k in s)]:
+        cells, met = [], True
+        for n in sorted({k[2] for k in s if k[0] == env}):
+            cb = [s[k]["ratio_med"] for k in s if k[0] == env and k[2] == n and k[1].endswith("cbot")
+                  and s[k]["success"] > 0]
+            rr = [s[k]["ratio_med"] for k in s if k[0] == env and k[2] == n and k[1].endswith("rrt")
+                  and s[k]["success"] > 0]
+            if cb and rr:
+                cells.append(f"{n}: {max(cb):.2f} vs {min(rr):.2f}")
+                met = met and max(cb) < min(rr)
+        if cells:
+            out.append(f"{env}: " + ", ".join(cells) + ("" if met else " (not met)"))
+    return "; ".join(out)
+
+
 def plot(recs, path):
     import matplotlib
 
@@ -218,9 +239,12 @@ def main(argv=None):
                          "(a later file's record of a run replaces an earlier one)")
     ap.add_argument("--table", action="store_true", help="print the table of the records in --out and exit")
     ap.add_argument("--pivot", action="store_true", help="print one planners x sizes table per environment and exit")
+    ap.add_argument("--kinds", action="store_true",
+                    help="print, per map and size, the worst cBOT-based against the best RRT-based median length "
+                         "ratio and exit")
     ap.add_argument("--plot", default=None, help="draw the figure of the records in --out to this file and exit")
     a = ap.parse_args(argv)
-    if a.table or a.plot or a.pivot:
+    if a.table or a.plot or a.pivot or a.kinds:
         # a record of a later file replaces the same run (env, n, seed, planner) of an earlier one
         by_run = {}
         for path in a.out.split(","):
@@ -231,6 +255,8 @@ def main(argv=None):
             print(table(recs))
         if a.pivot:
             print(pivot(recs))
+        if a.kinds:
+            print(kinds(recs))
         if a.plot:
             plot(recs, a.plot)
         return
