@@ -532,3 +532,66 @@ def test_spec_regions_to_stay_in_and_to_visit(planner, spec):
            "goal_radius": 0.3, "epsilon": 0.05, "robots": [{"name": "a", "start": [1, 6, 0], "goal": [9, 6]}],
            "obstacles": [{"type": "box", "center": [5, 5], "size": [0.4, 7]}], "spec": spec}
     _solve_meeting_spec(doc, planner)
+
+
+# --------------------------------------------------------------------------- the length-improving pass
+def _detour_plan(sc, via):
+    """Robot a's plan from its start through ``via`` to its goal, 1 m/s, as a LowLevelPlan."""
+    r = sc.robots[0]
+    pts = [r.start_xy, np.asarray(via, float), r.goal_xy]
+    xy = [pts[0]]
+    for p, q in zip(pts[:-1], pts[1:]):
+        k = int(math.ceil(np.hypot(*(q - p)) / (1.0 * sc.dt)))
+        xy += [p + (q - p) * f for f in np.arange(1, k + 1) / k]
+    xy = np.array(xy)
+    t = sc.dt * np.arange(len(xy))
+    S = np.column_stack([xy, np.zeros(len(t)), np.r_[np.ones(len(t) - 1), 0.0], np.zeros(len(t))])
+    return LowLevelPlan(Status.SOLVED, t, S)
+
+
+def test_shorten_replaces_detours_and_keeps_the_solution():
+    from stlplan.planners.prioritized import shorten
+
+    sc = _sc([Robot("a", (-3.0, 0.0, 0.0), (3.0, 0.0)), Robot("b", (-3.0, 3.0, 0.0), (3.0, 3.0))])
+    straight = make_planner("test-straight")
+    b = straight.plan(sc.robots[1], sc)
+    a = _detour_plan(sc, (0.0, -3.0))
+    assert a.path_length() > 8.0
+    team = _team(sc)
+    conflict_free = lambda pl, r: not detect_conflicts(sc, pl, mode="intersect", involving=[r])  # noqa: E731
+    out = shorten(team, [a, b], budget=5.0, excess=0.2, seed=0, valid=conflict_free)
+    assert out[1] is b  # within the excess: not replanned
+    assert out[0].path_length() == pytest.approx(6.0, abs=0.05)
+    assert team.stats["shorten_calls"] == 1 and team.stats["shortened"] == 1
+    assert team.stats["shorten_gain"] == pytest.approx(a.path_length() - out[0].path_length())
+    assert "low_level_calls" not in team.stats or team.stats["low_level_calls"] == 0
+    assert detect_conflicts(sc, out, mode="intersect") == []
+    # a replan the planner's own test rejects is not kept; no budget, no calls
+    team = _team(sc)
+    out = shorten(team, [a, b], budget=5.0, excess=0.2, seed=0, valid=lambda pl, r: False)
+    assert out[0] is a and team.stats["shortened"] == 0 and team.stats["shorten_calls"] == 1
+    team = _team(sc)
+    assert shorten(team, [a, b], budget=0.0, excess=0.2, seed=0, valid=conflict_free)[0] is a
+    assert "shorten_calls" not in team.stats
+    # b's straight line is blocked at first by a resting on it: a's replan must wait or go round
+    c = _detour_plan(sc, (0.0, 3.0))  # a's detour runs through b's path
+    team = _team(sc)
+    out = shorten(team, [c, b], budget=5.0, excess=0.2, seed=0, valid=conflict_free)
+    assert detect_conflicts(sc, out, mode="intersect") == []
+
+
+@pytest.mark.parametrize("name", ["stlcbot", "ppcbot"])
+def test_shorten_pass_in_the_planners(name):
+    sc = _forest12()
+    off = make_planner(name, shorten_time=0.0).solve(sc, seed=0, time_limit=30.0)
+    on = make_planner(name, shorten_team=4).solve(sc, seed=0, time_limit=30.0)
+    assert verify(sc, off).success and verify(sc, on).success
+    assert "shorten_calls" not in off.stats and on.stats["shorten_calls"] >= 1
+    # the pass starts from the same solution (deterministic search) and only ever replaces a plan by a shorter one
+    assert on.metrics["path_length_total"] <= off.metrics["path_length_total"] + 1e-9
+    assert on.metrics["path_length_total"] == pytest.approx(off.metrics["path_length_total"] - on.stats["shorten_gain"])
+    default = make_planner(name).solve(sc, seed=0, time_limit=30.0)  # 12 robots: at most shorten_team, no pass
+    assert "shorten_calls" not in default.stats
+    for bad in ({"shorten_time": -1.0}, {"shorten_excess": -0.1}, {"shorten_team": -1}):
+        with pytest.raises(ValueError, match="shorten"):
+            make_planner(name, **bad)

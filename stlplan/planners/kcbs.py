@@ -138,7 +138,8 @@ from ..scenario import Scenario
 from .base import Deadline, LowLevelPlan, Planner, register
 from .cbot import CBOTPlanner
 from .cbot_group import plan_joint
-from .prioritized import Team, derive_seed, low_level_for, plan_in_order, priority_order, trajectory_constraint
+from .prioritized import (Team, check_shorten, derive_seed, low_level_for, plan_in_order, priority_order,
+                          shorten_if_large, trajectory_constraint)
 from .spec import reach_ok
 
 __all__ = ["KCBSParams", "KCBSPlanner", "plan_group", "conflict_constraint", "STLcBOT", "KcBOT", "STLRRT", "KRRT"]
@@ -249,6 +250,13 @@ class KCBSParams:
         Meta-robots of at most this many members are first planned in their
         composite state (:mod:`stlplan.planners.cbot_group`, cBOT low level
         only); 0 turns that off.
+    shorten_team, shorten_time, shorten_excess
+        Teams of more than ``shorten_team`` robots get a length-improving
+        pass of at most ``shorten_time`` seconds over the solution (robots
+        longer than ``1 + shorten_excess`` times their lower bound replanned
+        against all the others, kept when shorter and still conflict-free
+        by this planner's detection;
+        :func:`stlplan.planners.prioritized.shorten`); 0 s turns it off.
     lazy_children : bool
         Plan a conflict's second child only when needed: when the first
         child has no more conflicts than its parent, the second goes into the
@@ -285,8 +293,12 @@ class KCBSParams:
     crowd_conflicts: float = 4.0
     lazy_children: bool = True
     joint_max: int = 4
+    shorten_team: int = 20
+    shorten_time: float = 10.0
+    shorten_excess: float = 0.2
 
     def __post_init__(self):
+        check_shorten(self)
         if self.avoid not in ("auto", "all", "conflicts", "root", "none"):
             raise ValueError(f"avoid must be 'auto', 'all', 'conflicts', 'root' or 'none', got {self.avoid!r}")
         if self.avoid_time is not None and not self.avoid_time > 0:
@@ -546,7 +558,8 @@ class _Search:
                 self.stats["restarts"] += 1
             status, out = self._tree(seed, restart)
             if status == Status.SOLVED:
-                return team.result(name, out.plans, stats=self.stats)
+                plans = shorten_if_large(P, team, out.plans, seed, lambda pl, r: not self._detect(pl, involving=[r]))
+                return team.result(name, plans, stats=self.stats)
             if status == Status.TIMEOUT or team.deadline.expired():
                 return team.result(name, None, Status.TIMEOUT, "time limit reached" + why, self.stats)
             why = f" (last tree: {out})"

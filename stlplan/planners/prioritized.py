@@ -63,7 +63,7 @@ from .spec import spec_constraints
 
 __all__ = ["PPParams", "PrioritizedPlanner", "Team", "plan_in_order", "still_valid", "trajectory_constraint",
            "rule_constraints", "start_guard_constraint", "derive_seed", "priority_order", "endpoint_blocking",
-           "low_level_for"]
+           "low_level_for", "shorten"]
 
 
 # --------------------------------------------------------------------------- seeds
@@ -120,7 +120,8 @@ class Team:
         self._low_no_wait = None  # the low level without waiting replans, built when first asked for
 
     def plan(self, r: int, cons, seed: int, warm: LowLevelPlan | None = None,
-             call_time: float | None = None, soft: bool = False, wait: bool = True) -> LowLevelPlan:
+             call_time: float | None = None, soft: bool = False, wait: bool = True,
+             counter: str | None = None) -> LowLevelPlan:
         """Plan robot ``r`` under ``cons`` (MovingFootprints) plus its spec constraints.
 
         ``warm``: its current plan, which the low-level planner may reuse;
@@ -128,14 +129,16 @@ class Team:
         an attempt with extra avoidance constraints that may fail (counted as
         ``soft_calls`` / ``soft_failures``, not as low-level failures);
         ``wait=False``: a low level that can answer with the warm plan delayed
-        (cBOT's ``warm_wait``) must not."""
+        (cBOT's ``warm_wait``) must not; ``counter``: count the call as
+        ``<counter>_calls`` / ``<counter>_failures`` instead."""
         sc = self.scenario
         cs = ConstraintSet(list(self.spec.avoid[r]) + list(cons), list(self.spec.reach[r]))
         budget = self.call_time if call_time is None else min(call_time, self.call_time)
         low = self.low if wait else self._no_wait()
         st = self.stats
         lp = plan_with_visits(low, sc.robots[r], sc, cs, seed=seed, deadline=self.deadline.sub(budget), warm=warm)
-        calls, failures = ("soft_calls", "soft_failures") if soft else ("low_level_calls", "low_level_failures")
+        prefix = counter or ("soft" if soft else "low_level")
+        calls, failures = f"{prefix}_calls", f"{prefix}_failures"
         st[calls] = st.get(calls, 0) + 1
         v = lp.stats.get("samples", 0)
         st["samples"] += v if isinstance(v, (int, float)) else 0
@@ -337,6 +340,60 @@ def still_valid(team: Team, r: int, plan: LowLevelPlan, before: dict, guards) ->
     return True
 
 
+def shorten(team: Team, plans: list, *, budget: float, excess: float, seed: int, valid) -> list:
+    """A length-improving pass over a solution (large teams; PP and K-CBS).
+
+    Robots whose path is longer than ``(1 + excess)`` times their lower bound
+    (:func:`~stlplan.geometry.shortest_path_length`) and at least 0.5 m
+    longer are replanned, longest detour first, each once, against every
+    other robot's current plan as a moving obstacle (parked at its goal for
+    good, as in PP, and the spec's pairwise rules); a new plan replaces the
+    old one when it is shorter and ``valid(plans, r)`` (the planner's own
+    conflict test of robot ``r`` against the others) holds, so the solution
+    stays a solution after every step. The pass stops after ``budget``
+    seconds (each call gets at most a fifth of it) or at the deadline.
+    Counted as ``shorten_calls`` / ``shorten_failures``, with ``shortened``
+    (plans replaced) and ``shorten_gain`` (metres saved).
+
+    Why: in a crowd a robot planned around conflicts (the constraint tree's
+    replans, an avoiding root, a late place in PP's order) keeps a detour
+    that the final plans of the others no longer force; on the 50-robot
+    cross-hall, one pass over a K-CBS solution took the total from 1.23 to
+    1.18 times the lower bound (bench/RESULTS.md, section 7).
+
+    Returns the plans (a new list; ``plans`` is not changed).
+    """
+    sc, st = team.scenario, team.stats
+    plans = list(plans)
+    st.setdefault("shortened", 0)
+    st.setdefault("shorten_gain", 0.0)
+    if budget <= 0:
+        return plans
+    end = team.deadline.elapsed() + budget
+    length = np.array([p.path_length() for p in plans])
+    lb = np.array([shortest_path_length(sc, r.start_xy, r.goal_xy, r.shape, r.size) for r in sc.robots])
+    over = length - lb
+    todo = [int(k) for k in np.argsort(-over, kind="stable")
+            if length[k] > (1.0 + excess) * lb[k] and over[k] >= 0.5]
+    for r in todo:
+        left = min(end - team.deadline.elapsed(), team.deadline.remaining())
+        if left <= 0.05:
+            break
+        others = {q: plans[q] for q in range(len(plans)) if q != r}
+        cons = [trajectory_constraint(sc, q, p) for q, p in others.items()] + rule_constraints(team, r, others)
+        lp = team.plan(r, cons, derive_seed(seed, 0x5407, r), call_time=min(left, budget / 5.0), wait=False,
+                       counter="shorten")
+        if not lp or lp.path_length() >= length[r] - 1e-6:
+            continue
+        trial = list(plans)
+        trial[r] = lp
+        if valid(trial, r):
+            st["shortened"] += 1
+            st["shorten_gain"] += float(length[r] - lp.path_length())
+            plans, length[r] = trial, lp.path_length()
+    return plans
+
+
 #: cBOT parameters switched off for teams larger than ``small_team`` (unless set explicitly).
 LARGE_TEAM_LOW_LEVEL = {"connect_dist": 0.0, "warm_wait": 0.0}
 
@@ -401,6 +458,13 @@ class PPParams:
         A guarded robot that fails again moves to the front of the order
         (once per robot; then random orders), which keeps most other plans
         valid for ``reuse``; off: a new random order at once.
+    shorten_team, shorten_time, shorten_excess
+        Teams of more than ``shorten_team`` robots get a length-improving
+        pass (:func:`shorten`) of at most ``shorten_time`` seconds after the
+        first solution, over the robots longer than ``1 + shorten_excess``
+        times their lower bound; ``shorten_time = 0`` turns it off. Smaller
+        teams are left as found: their paths are within 2-10 % of the lower
+        bound already (bench/RESULTS.md) and their runtimes are what counts.
     """
 
     low_level: str = "cbot"
@@ -413,10 +477,31 @@ class PPParams:
     small_team: int = 4
     reuse: bool = True
     promote: bool = True
+    shorten_team: int = 20
+    shorten_time: float = 10.0
+    shorten_excess: float = 0.2
 
     def __post_init__(self):
         if self.order not in ("blocking", "length"):
             raise ValueError(f"order must be 'blocking' or 'length', got {self.order!r}")
+        check_shorten(self)
+
+
+def check_shorten(P) -> None:
+    """Validate the ``shorten_*`` parameters (shared by PP and K-CBS)."""
+    if not P.shorten_time >= 0:
+        raise ValueError(f"shorten_time must be >= 0, got {P.shorten_time!r}")
+    if not P.shorten_excess >= 0:
+        raise ValueError(f"shorten_excess must be >= 0, got {P.shorten_excess!r}")
+    if not P.shorten_team >= 0:
+        raise ValueError(f"shorten_team must be >= 0, got {P.shorten_team!r}")
+
+
+def shorten_if_large(P, team: Team, plans: list, seed: int, valid) -> list:
+    """:func:`shorten` with the planner's ``shorten_*`` parameters, for teams of more than ``shorten_team``."""
+    if len(plans) <= P.shorten_team or P.shorten_time <= 0:
+        return plans
+    return shorten(team, plans, budget=P.shorten_time, excess=P.shorten_excess, seed=seed, valid=valid)
 
 
 class PrioritizedPlanner(Planner):
@@ -448,6 +533,8 @@ class PrioritizedPlanner(Planner):
                 left = detect_conflicts(scenario, full, mode="intersect") + rule_conflicts(scenario, full,
                                                                                           team.spec.pairs)
                 if not left:
+                    full = shorten_if_large(P, team, full, seed, lambda pl, r: still_valid(
+                        team, r, pl[r], {q: p for q, p in enumerate(pl) if q != r}, []))
                     return team.result(self.name, full, stats={"restarts": restarts, "order": order})
                 failed = left[0].j if left[0].j in plans else left[0].i
                 last = f" (conflict left between {left[0].i} and {left[0].j})"
