@@ -590,8 +590,12 @@ def test_shorten_pass_in_the_planners(name):
     # the pass starts from the same solution (deterministic search) and only ever replaces a plan by a shorter one
     assert on.metrics["path_length_total"] <= off.metrics["path_length_total"] + 1e-9
     assert on.metrics["path_length_total"] == pytest.approx(off.metrics["path_length_total"] - on.stats["shorten_gain"])
+    # later rounds start from the first round's plans and only ever shorten them
+    more = make_planner(name, shorten_team=4, shorten_rounds=3).solve(sc, seed=0, time_limit=30.0)
+    assert verify(sc, more).success and more.stats["shorten_calls"] >= on.stats["shorten_calls"]
+    assert more.metrics["path_length_total"] <= on.metrics["path_length_total"] + 1e-9
     default = make_planner(name).solve(sc, seed=0, time_limit=30.0)  # 12 robots: at most shorten_team, no pass
     assert "shorten_calls" not in default.stats
-    for bad in ({"shorten_time": -1.0}, {"shorten_excess": -0.1}, {"shorten_team": -1}):
+    for bad in ({"shorten_time": -1.0}, {"shorten_excess": -0.1}, {"shorten_team": -1}, {"shorten_rounds": 0}):
         with pytest.raises(ValueError, match="shorten"):
             make_planner(name, **bad)

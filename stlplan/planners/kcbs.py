@@ -111,6 +111,12 @@ Conflict avoidance (``avoid``; default: at crowded roots)
     while in the 50-robot cross-hall, whose plain roots have 5.3-5.5
     conflicts per robot (bugtrap 50: 2.6, cross-hall 30: 3.0, empty 50:
     0.7-1.5), plain K-CBS never finishes and the avoiding root is solved.
+Shortening
+    A solution of more than ``shorten_team`` robots gets a length-improving
+    pass of at most ``shorten_time`` seconds
+    (:func:`stlplan.planners.prioritized.shorten`): robots with long detours
+    replanned against all the others, kept when shorter and still
+    conflict-free by this planner's detection.
 
 Result stats: ``ct_nodes`` (nodes generated), ``ct_expansions`` (nodes
 expanded), ``conflicts`` (conflicts resolved by splitting or merging),
@@ -119,7 +125,8 @@ not plan), ``restarts``, ``low_level_calls``, ``low_level_failures``,
 ``samples`` and ``expansions`` (sums of the low-level planners' own
 ``samples`` and ``expansions``, or their ``tree_nodes - 1`` where they do not
 count expansions), ``detect_s`` (seconds in conflict
-detection), ``crowd_roots`` (roots planned again with avoidance, where any).
+detection), ``crowd_roots`` (roots planned again with avoidance, where any),
+``shorten_calls``, ``shortened``, ``shorten_gain`` (m) where the pass ran.
 """
 
 from __future__ import annotations
@@ -250,9 +257,10 @@ class KCBSParams:
         Meta-robots of at most this many members are first planned in their
         composite state (:mod:`stlplan.planners.cbot_group`, cBOT low level
         only); 0 turns that off.
-    shorten_team, shorten_time, shorten_excess
+    shorten_team, shorten_time, shorten_excess, shorten_rounds
         Teams of more than ``shorten_team`` robots get a length-improving
-        pass of at most ``shorten_time`` seconds over the solution (robots
+        pass of at most ``shorten_time`` seconds and ``shorten_rounds``
+        rounds over the solution (robots
         longer than ``1 + shorten_excess`` times their lower bound replanned
         against all the others, kept when shorter and still conflict-free
         by this planner's detection;
@@ -296,6 +304,7 @@ class KCBSParams:
     shorten_team: int = 20
     shorten_time: float = 10.0
     shorten_excess: float = 0.2
+    shorten_rounds: int = 1
 
     def __post_init__(self):
         check_shorten(self)

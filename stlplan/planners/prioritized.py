@@ -34,6 +34,12 @@ Restarts
     costs the replans of the few robots that cross that start, not a whole
     new pass.
 
+Shortening (large teams)
+    After the first solution of a team of more than ``shorten_team``
+    robots, :func:`shorten` replans the robots with the longest detours
+    against all the others' plans for up to ``shorten_time`` seconds (K-CBS
+    does the same with its own conflict test).
+
 The same sequential routine (:func:`plan_in_order`) plans the meta-robots of
 K-CBS (:func:`stlplan.planners.kcbs.plan_group`).
 
@@ -340,17 +346,19 @@ def still_valid(team: Team, r: int, plan: LowLevelPlan, before: dict, guards) ->
     return True
 
 
-def shorten(team: Team, plans: list, *, budget: float, excess: float, seed: int, valid) -> list:
+def shorten(team: Team, plans: list, *, budget: float, excess: float, seed: int, valid, rounds: int = 1) -> list:
     """A length-improving pass over a solution (large teams; PP and K-CBS).
 
     Robots whose path is longer than ``(1 + excess)`` times their lower bound
     (:func:`~stlplan.geometry.shortest_path_length`) and at least 0.5 m
-    longer are replanned, longest detour first, each once, against every
+    longer are replanned, longest detour first, once per round, against every
     other robot's current plan as a moving obstacle (parked at its goal for
     good, as in PP, and the spec's pairwise rules); a new plan replaces the
     old one when it is shorter and ``valid(plans, r)`` (the planner's own
     conflict test of robot ``r`` against the others) holds, so the solution
-    stays a solution after every step. The pass stops after ``budget``
+    stays a solution after every step. ``rounds`` rounds at most (a plan
+    kept frees room for the others, so a second round finds more; a round
+    that keeps nothing ends the pass); the pass stops after ``budget``
     seconds (each call gets at most a fifth of it) or at the deadline.
     Counted as ``shorten_calls`` / ``shorten_failures``, with ``shortened``
     (plans replaced) and ``shorten_gain`` (metres saved).
@@ -358,8 +366,9 @@ def shorten(team: Team, plans: list, *, budget: float, excess: float, seed: int,
     Why: in a crowd a robot planned around conflicts (the constraint tree's
     replans, an avoiding root, a late place in PP's order) keeps a detour
     that the final plans of the others no longer force; on the 50-robot
-    cross-hall, one pass over a K-CBS solution took the total from 1.23 to
-    1.18 times the lower bound (bench/RESULTS.md, section 7).
+    cross-hall, one round over a K-CBS solution took the total from 1.23 to
+    1.18 times the lower bound in 30 s, two rounds to 1.16 in 56 s
+    (bench/RESULTS.md, section 7).
 
     Returns the plans (a new list; ``plans`` is not changed).
     """
@@ -372,25 +381,30 @@ def shorten(team: Team, plans: list, *, budget: float, excess: float, seed: int,
     end = team.deadline.elapsed() + budget
     length = np.array([p.path_length() for p in plans])
     lb = np.array([shortest_path_length(sc, r.start_xy, r.goal_xy, r.shape, r.size) for r in sc.robots])
-    over = length - lb
-    todo = [int(k) for k in np.argsort(-over, kind="stable")
-            if length[k] > (1.0 + excess) * lb[k] and over[k] >= 0.5]
-    for r in todo:
-        left = min(end - team.deadline.elapsed(), team.deadline.remaining())
-        if left <= 0.05:
+    for rnd in range(rounds):
+        over = length - lb
+        todo = [int(k) for k in np.argsort(-over, kind="stable")
+                if length[k] > (1.0 + excess) * lb[k] and over[k] >= 0.5]
+        kept = 0
+        for r in todo:
+            left = min(end - team.deadline.elapsed(), team.deadline.remaining())
+            if left <= 0.05:
+                return plans
+            others = {q: plans[q] for q in range(len(plans)) if q != r}
+            cons = [trajectory_constraint(sc, q, p) for q, p in others.items()] + rule_constraints(team, r, others)
+            lp = team.plan(r, cons, derive_seed(seed, 0x5407 + rnd, r), call_time=min(left, budget / 5.0),
+                           wait=False, counter="shorten")
+            if not lp or lp.path_length() >= length[r] - 1e-6:
+                continue
+            trial = list(plans)
+            trial[r] = lp
+            if valid(trial, r):
+                kept += 1
+                st["shortened"] += 1
+                st["shorten_gain"] += float(length[r] - lp.path_length())
+                plans, length[r] = trial, lp.path_length()
+        if not kept:
             break
-        others = {q: plans[q] for q in range(len(plans)) if q != r}
-        cons = [trajectory_constraint(sc, q, p) for q, p in others.items()] + rule_constraints(team, r, others)
-        lp = team.plan(r, cons, derive_seed(seed, 0x5407, r), call_time=min(left, budget / 5.0), wait=False,
-                       counter="shorten")
-        if not lp or lp.path_length() >= length[r] - 1e-6:
-            continue
-        trial = list(plans)
-        trial[r] = lp
-        if valid(trial, r):
-            st["shortened"] += 1
-            st["shorten_gain"] += float(length[r] - lp.path_length())
-            plans, length[r] = trial, lp.path_length()
     return plans
 
 
@@ -458,11 +472,12 @@ class PPParams:
         A guarded robot that fails again moves to the front of the order
         (once per robot; then random orders), which keeps most other plans
         valid for ``reuse``; off: a new random order at once.
-    shorten_team, shorten_time, shorten_excess
+    shorten_team, shorten_time, shorten_excess, shorten_rounds
         Teams of more than ``shorten_team`` robots get a length-improving
-        pass (:func:`shorten`) of at most ``shorten_time`` seconds after the
-        first solution, over the robots longer than ``1 + shorten_excess``
-        times their lower bound; ``shorten_time = 0`` turns it off. Smaller
+        pass (:func:`shorten`) of at most ``shorten_time`` seconds and
+        ``shorten_rounds`` rounds after the first solution, over the robots
+        longer than ``1 + shorten_excess`` times their lower bound;
+        ``shorten_time = 0`` turns it off. Smaller
         teams are left as found: their paths are within 2-10 % of the lower
         bound already (bench/RESULTS.md) and their runtimes are what counts.
     """
@@ -480,6 +495,7 @@ class PPParams:
     shorten_team: int = 20
     shorten_time: float = 10.0
     shorten_excess: float = 0.2
+    shorten_rounds: int = 1
 
     def __post_init__(self):
         if self.order not in ("blocking", "length"):
@@ -495,13 +511,16 @@ def check_shorten(P) -> None:
         raise ValueError(f"shorten_excess must be >= 0, got {P.shorten_excess!r}")
     if not P.shorten_team >= 0:
         raise ValueError(f"shorten_team must be >= 0, got {P.shorten_team!r}")
+    if not P.shorten_rounds >= 1:
+        raise ValueError(f"shorten_rounds must be >= 1, got {P.shorten_rounds!r}")
 
 
 def shorten_if_large(P, team: Team, plans: list, seed: int, valid) -> list:
     """:func:`shorten` with the planner's ``shorten_*`` parameters, for teams of more than ``shorten_team``."""
     if len(plans) <= P.shorten_team or P.shorten_time <= 0:
         return plans
-    return shorten(team, plans, budget=P.shorten_time, excess=P.shorten_excess, seed=seed, valid=valid)
+    return shorten(team, plans, budget=P.shorten_time, excess=P.shorten_excess, seed=seed, valid=valid,
+                   rounds=P.shorten_rounds)
 
 
 class PrioritizedPlanner(Planner):
