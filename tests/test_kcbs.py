@@ -122,6 +122,21 @@ def test_four_robots_through_the_center(name):
         assert res.stats["conflicts"] >= 1  # alone, the robots would collide at the center
 
 
+@pytest.mark.parametrize("name", MULTI)
+def test_every_multi_robot_result_carries_the_search_stats(name):
+    sc = _cross()
+    res = make_planner(name).solve(sc, seed=0, time_limit=20.0)
+    assert res.status == Status.SOLVED
+    need = {"ct_nodes", "conflicts", "merges", "restarts", "low_level_calls", "samples"}
+    assert need <= set(res.stats), need - set(res.stats)
+    assert all(isinstance(res.stats[k], int) and res.stats[k] >= 0 for k in need)
+    assert res.stats["low_level_calls"] >= 2 and res.stats["samples"] > 0
+    if name.startswith("pp"):
+        assert res.stats["ct_nodes"] == 0 and res.stats["merges"] == 0
+    else:
+        assert res.stats["ct_nodes"] >= 1
+
+
 def test_kcbs_stats_and_conflicts_resolved():
     sc = _swap()
     res = make_planner("stlcbot").solve(sc, seed=0, time_limit=20.0)

@@ -40,6 +40,14 @@ Shortening (large teams)
     against all the others' plans for up to ``shorten_time`` seconds (K-CBS
     does the same with its own conflict test).
 
+Result stats
+    ``restarts``, ``low_level_calls``, ``low_level_failures``, ``samples``,
+    ``expansions``, ``reused`` (plans kept by a restart), ``order`` (the
+    final order), ``conflicts`` (conflicts the final check of a complete
+    pass found; each ends that pass), and, as every multi-robot result
+    carries them, ``ct_nodes = 0`` and ``merges = 0`` (PP has no constraint
+    tree); the shortening pass's counters where it ran.
+
 The same sequential routine (:func:`plan_in_order`) plans the meta-robots of
 K-CBS (:func:`stlplan.planners.kcbs.plan_group`).
 
@@ -538,13 +546,18 @@ class PrioritizedPlanner(Planner):
         guarded: set[int] = set()
         base = [[] for _ in range(N)]
         restarts = 0
+        found = 0  # conflicts the final check of a complete pass found (each one ends that pass)
         last = ""
+
+        def stats(**more):
+            # the stats every multi-robot result carries; PP has no constraint tree and merges nothing
+            return {"restarts": restarts, "ct_nodes": 0, "merges": 0, "conflicts": found, **more}
+
         reuse = {} if P.reuse else None
         promoted: set[int] = set()
         while True:
             if deadline.expired():
-                return team.result(self.name, None, Status.TIMEOUT, "time limit reached" + last,
-                                   {"restarts": restarts})
+                return team.result(self.name, None, Status.TIMEOUT, "time limit reached" + last, stats())
             plans, failed = plan_in_order(team, order, base, seed=derive_seed(seed, restarts), guarded=guarded,
                                           start_guard=P.start_guard, reuse=reuse)
             if plans is not None:
@@ -554,7 +567,8 @@ class PrioritizedPlanner(Planner):
                 if not left:
                     full = shorten_if_large(P, team, full, seed, lambda pl, r: still_valid(
                         team, r, pl[r], {q: p for q, p in enumerate(pl) if q != r}, []))
-                    return team.result(self.name, full, stats={"restarts": restarts, "order": order})
+                    return team.result(self.name, full, stats=stats(order=order))
+                found += len(left)
                 failed = left[0].j if left[0].j in plans else left[0].i
                 last = f" (conflict left between {left[0].i} and {left[0].j})"
             else:
@@ -563,7 +577,7 @@ class PrioritizedPlanner(Planner):
                 continue
             if restarts >= P.max_restarts:
                 return team.result(self.name, None, Status.FAILED, f"no plan after {restarts} restarts" + last,
-                                   {"restarts": restarts})
+                                   stats())
             restarts += 1
             if failed not in guarded:
                 guarded.add(failed)
