@@ -480,7 +480,6 @@ class _Search:
         self.ids = itertools.count()
         order = P.conflict_order or ("robustness-window" if P.detection == "stl" else "earliest")
         self.order = {"robustness": "stl", "robustness-window": "stl-window", "earliest": "intersect"}[order]
-        self.avoid = P.avoid
         self.avoid_time = P.low_level_time if P.avoid_time is None else P.avoid_time
 
     # ------------------------------------------------------------------ helpers
@@ -521,9 +520,9 @@ class _Search:
         if len(members) == 1:
             r = members[0]
             warm = current[r] if (current is not None and P.warm_replan) else None
-            if self.avoid in ("all", "conflicts") and current is not None:
+            if P.avoid in ("all", "conflicts") and current is not None:
                 sc = self.team.scenario
-                if self.avoid == "all":
+                if P.avoid == "all":
                     others = [q for q in range(len(current)) if q != r]
                     soft = [trajectory_constraint(sc, q, current[q]) for q in others]
                 else:  # every conflict of r in this node, as the constraint a split would add
@@ -531,7 +530,7 @@ class _Search:
                     soft = [conflict_constraint(sc, c, c.j if c.i == r else c.i, current[c.j if c.i == r else c.i],
                                                 pad, P.yield_span) for c in (conflicts or ()) if r in (c.i, c.j)]
                 lp = self.team.plan(r, tuple(cons[r]) + tuple(soft), seed, warm=warm, call_time=self.avoid_time,
-                                    soft=True)
+                                    counter="soft")
                 if lp:
                     return {r: lp}
             lp = self.team.plan(r, cons[r], seed, warm=warm)
@@ -661,8 +660,8 @@ class _Search:
         with avoidance (each robot's plan alone is its fallback)."""
         P, team = self.P, self.team
         N = len(team.scenario.robots)
-        if self.avoid != "auto":
-            return (*self._plan_root(seed, restart, soft=self.avoid in ("root", "all")), None)
+        if P.avoid != "auto":
+            return (*self._plan_root(seed, restart, soft=P.avoid in ("root", "all")), None)
         alone, why = self._plan_root(seed, restart, soft=False)
         if alone is None:
             return None, why, None
@@ -692,7 +691,7 @@ class _Search:
             lp = None
             if soft and done:
                 cons = [trajectory_constraint(sc, q, plans[q]) for q in done]
-                lp = team.plan(r, cons, s_r, call_time=self.avoid_time, soft=True)
+                lp = team.plan(r, cons, s_r, call_time=self.avoid_time, counter="soft")
             if not lp and alone is not None:
                 lp = alone[r]
             if not lp:

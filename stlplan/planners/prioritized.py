@@ -134,25 +134,23 @@ class Team:
         self._low_no_wait = None  # the low level without waiting replans, built when first asked for
 
     def plan(self, r: int, cons, seed: int, warm: LowLevelPlan | None = None,
-             call_time: float | None = None, soft: bool = False, wait: bool = True,
-             counter: str | None = None) -> LowLevelPlan:
+             call_time: float | None = None, wait: bool = True, counter: str = "low_level") -> LowLevelPlan:
         """Plan robot ``r`` under ``cons`` (MovingFootprints) plus its spec constraints.
 
         ``warm``: its current plan, which the low-level planner may reuse;
-        ``call_time``: seconds for this call (default: the team's); ``soft``:
-        an attempt with extra avoidance constraints that may fail (counted as
-        ``soft_calls`` / ``soft_failures``, not as low-level failures);
+        ``call_time``: seconds for this call (default: the team's);
         ``wait=False``: a low level that can answer with the warm plan delayed
-        (cBOT's ``warm_wait``) must not; ``counter``: count the call as
-        ``<counter>_calls`` / ``<counter>_failures`` instead."""
+        (cBOT's ``warm_wait``) must not; ``counter``: the call counts as
+        ``<counter>_calls`` / ``<counter>_failures`` (``"soft"``: an attempt
+        with extra avoidance constraints that may fail; ``"shorten"``: the
+        shortening pass; neither counts as a low-level failure)."""
         sc = self.scenario
         cs = ConstraintSet(list(self.spec.avoid[r]) + list(cons), list(self.spec.reach[r]))
         budget = self.call_time if call_time is None else min(call_time, self.call_time)
         low = self.low if wait else self._no_wait()
         st = self.stats
         lp = plan_with_visits(low, sc.robots[r], sc, cs, seed=seed, deadline=self.deadline.sub(budget), warm=warm)
-        prefix = counter or ("soft" if soft else "low_level")
-        calls, failures = f"{prefix}_calls", f"{prefix}_failures"
+        calls, failures = f"{counter}_calls", f"{counter}_failures"
         st[calls] = st.get(calls, 0) + 1
         v = lp.stats.get("samples", 0)
         st["samples"] += v if isinstance(v, (int, float)) else 0
@@ -216,8 +214,7 @@ def endpoint_blocking(scenario: Scenario, members=None, *, quick: bool = False, 
         world = World(scenario)
         for k, r in enumerate(R):
             ends = P[[k, n + k]]
-            cl = np.minimum(world.static_clearance(ends, r.shape, r.size), world.bounds_clearance(ends, r.shape, r.size))
-            counts[[k, n + k]] = cl < narrow
+            counts[[k, n + k]] = world.clearance(ends, r.shape, r.size) < narrow
     if not counts.any():
         return np.zeros(n, int), np.zeros(n, int)
     if quick or not scenario.obstacles:
