@@ -614,3 +614,33 @@ def test_shorten_pass_in_the_planners(name):
     for bad in ({"shorten_time": -1.0}, {"shorten_excess": -0.1}, {"shorten_team": -1}, {"shorten_rounds": 0}):
         with pytest.raises(ValueError, match="shorten"):
             make_planner(name, **bad)
+
+
+def test_shorten_pass_planner():
+    """The pass's calls use the low level without waiting replans and with SHORTEN_LOW_LEVEL (cBOT's lead may
+    arrive later when that takes fewer moves), or with ``shorten_low_level`` over ``low_level_params``."""
+    from stlplan.planners.base import Deadline
+    from stlplan.planners.prioritized import SHORTEN_LOW_LEVEL, Team, low_level_for, shorten_setup
+
+    sc = _forest12()
+
+    def pass_low(name, **kw):
+        P = make_planner(name, **kw).params
+        low = low_level_for(P.low_level, P.low_level_params, len(sc.robots), P.small_team)
+        return shorten_setup(P, Team(sc, low, Deadline(10.0), P.low_level_time))
+
+    assert pass_low("stlcbot") is None  # 12 robots: no pass
+    low = pass_low("stlcbot", shorten_team=4)
+    assert low.params.lead_slack == SHORTEN_LOW_LEVEL["lead_slack"] == 5.0 and low.params.warm_wait == 0.0
+    assert low.params.connect_dist == 0.0  # the large-team settings stay
+    low = pass_low("ppcbot", shorten_team=4, low_level_params={"lead_weight": 3.0},
+                   shorten_low_level={"lead_slack": 1.0})
+    assert (low.params.lead_slack, low.params.lead_weight, low.params.warm_wait) == (1.0, 3.0, 0.0)
+    assert pass_low("stlcbot", shorten_team=4, shorten_time=0.0) is None
+    rrt = pass_low("pprrt", shorten_team=4)  # no lead: the low level as it is
+    assert type(rrt).__name__ == make_planner("rrt").__class__.__name__
+    # a bad value is reported before any planning, as a bad low_level_params is
+    res = make_planner("stlcbot", shorten_team=4, shorten_low_level={"nope": 1}).solve(sc, seed=0, time_limit=10.0)
+    assert res.status == Status.ERROR and "nope" in res.message and res.runtime_s < 1.0
+    with pytest.raises(ValueError, match="shorten_low_level"):
+        make_planner("stlcbot", shorten_low_level=3.0)

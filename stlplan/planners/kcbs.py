@@ -146,7 +146,7 @@ from .base import Deadline, LowLevelPlan, Planner, register
 from .cbot import CBOTPlanner
 from .cbot_group import plan_joint
 from .prioritized import (Team, check_shorten, derive_seed, low_level_for, plan_in_order, priority_order,
-                          shorten_if_large, trajectory_constraint)
+                          shorten_if_large, shorten_setup, trajectory_constraint)
 from .spec import reach_ok
 
 __all__ = ["KCBSParams", "KCBSPlanner", "plan_group", "conflict_constraint", "STLcBOT", "KcBOT", "STLRRT", "KRRT"]
@@ -265,6 +265,10 @@ class KCBSParams:
         against all the others, kept when shorter and still conflict-free
         by this planner's detection;
         :func:`stlplan.planners.prioritized.shorten`); 0 s turns it off.
+    shorten_low_level : dict or None
+        Low-level parameters of the pass's calls over ``low_level_params``;
+        None: ``prioritized.SHORTEN_LOW_LEVEL`` where the low level has them
+        (cBOT's lead may arrive up to 5 s late when that takes fewer moves).
     lazy_children : bool
         Plan a conflict's second child only when needed: when the first
         child has no more conflicts than its parent, the second goes into the
@@ -305,6 +309,7 @@ class KCBSParams:
     shorten_time: float = 10.0
     shorten_excess: float = 0.2
     shorten_rounds: int = 1
+    shorten_low_level: dict | None = None
 
     def __post_init__(self):
         check_shorten(self)
@@ -481,6 +486,7 @@ class _Search:
         order = P.conflict_order or ("robustness-window" if P.detection == "stl" else "earliest")
         self.order = {"robustness": "stl", "robustness-window": "stl-window", "earliest": "intersect"}[order]
         self.avoid_time = P.low_level_time if P.avoid_time is None else P.avoid_time
+        self.pass_low = shorten_setup(P, team)
 
     # ------------------------------------------------------------------ helpers
     def _detect(self, plans, involving=None) -> list[Conflict]:
@@ -566,7 +572,8 @@ class _Search:
                 self.stats["restarts"] += 1
             status, out = self._tree(seed, restart)
             if status == Status.SOLVED:
-                plans = shorten_if_large(P, team, out.plans, seed, lambda pl, r: not self._detect(pl, involving=[r]))
+                plans = shorten_if_large(P, team, out.plans, seed, lambda pl, r: not self._detect(pl, involving=[r]),
+                                         self.pass_low)
                 return team.result(name, plans, stats=self.stats)
             if status == Status.TIMEOUT or team.deadline.expired():
                 return team.result(name, None, Status.TIMEOUT, "time limit reached" + why, self.stats)

@@ -77,7 +77,7 @@ from .spec import spec_constraints
 
 __all__ = ["PPParams", "PrioritizedPlanner", "Team", "plan_in_order", "still_valid", "trajectory_constraint",
            "rule_constraints", "start_guard_constraint", "derive_seed", "priority_order", "endpoint_blocking",
-           "low_level_for", "shorten"]
+           "low_level_for", "shorten", "SHORTEN_LOW_LEVEL"]
 
 
 # --------------------------------------------------------------------------- seeds
@@ -134,7 +134,8 @@ class Team:
         self._low_no_wait = None  # the low level without waiting replans, built when first asked for
 
     def plan(self, r: int, cons, seed: int, warm: LowLevelPlan | None = None,
-             call_time: float | None = None, wait: bool = True, counter: str = "low_level") -> LowLevelPlan:
+             call_time: float | None = None, wait: bool = True, counter: str = "low_level",
+             low: LowLevelPlanner | None = None) -> LowLevelPlan:
         """Plan robot ``r`` under ``cons`` (MovingFootprints) plus its spec constraints.
 
         ``warm``: its current plan, which the low-level planner may reuse;
@@ -143,11 +144,14 @@ class Team:
         (cBOT's ``warm_wait``) must not; ``counter``: the call counts as
         ``<counter>_calls`` / ``<counter>_failures`` (``"soft"``: an attempt
         with extra avoidance constraints that may fail; ``"shorten"``: the
-        shortening pass; neither counts as a low-level failure)."""
+        shortening pass; neither counts as a low-level failure); ``low``: a
+        planner to use for this call instead of the team's (``wait`` is then
+        the caller's business)."""
         sc = self.scenario
         cs = ConstraintSet(list(self.spec.avoid[r]) + list(cons), list(self.spec.reach[r]))
         budget = self.call_time if call_time is None else min(call_time, self.call_time)
-        low = self.low if wait else self._no_wait()
+        if low is None:
+            low = self.low if wait else self.no_wait()
         st = self.stats
         lp = plan_with_visits(low, sc.robots[r], sc, cs, seed=seed, deadline=self.deadline.sub(budget), warm=warm)
         calls, failures = f"{counter}_calls", f"{counter}_failures"
@@ -162,7 +166,8 @@ class Team:
             st[failures] = st.get(failures, 0) + 1
         return lp
 
-    def _no_wait(self) -> LowLevelPlanner:
+    def no_wait(self) -> LowLevelPlanner:
+        """The team's low level without waiting replans (cBOT's ``warm_wait`` off), built once."""
         if self._low_no_wait is None:
             self._low_no_wait = with_params_off(self.low, {"warm_wait": 0.0})
         return self._low_no_wait
@@ -351,7 +356,8 @@ def still_valid(team: Team, r: int, plan: LowLevelPlan, before: dict, guards) ->
     return True
 
 
-def shorten(team: Team, plans: list, *, budget: float, excess: float, seed: int, valid, rounds: int = 1) -> list:
+def shorten(team: Team, plans: list, *, budget: float, excess: float, seed: int, valid, rounds: int = 1,
+            low: LowLevelPlanner | None = None) -> list:
     """A length-improving pass over a solution (large teams; PP and K-CBS).
 
     Robots whose path is longer than ``(1 + excess)`` times their lower bound
@@ -365,8 +371,9 @@ def shorten(team: Team, plans: list, *, budget: float, excess: float, seed: int,
     kept frees room for the others, so a second round finds more; a round
     that keeps nothing ends the pass); the pass stops after ``budget``
     seconds (each call gets at most a fifth of it) or at the deadline.
-    Counted as ``shorten_calls`` / ``shorten_failures``, with ``shortened``
-    (plans replaced) and ``shorten_gain`` (metres saved).
+    The calls use ``low`` (default: the team's low level, without waiting
+    replans). Counted as ``shorten_calls`` / ``shorten_failures``, with
+    ``shortened`` (plans replaced) and ``shorten_gain`` (metres saved).
 
     Why: in a crowd a robot planned around conflicts (the constraint tree's
     replans, an avoiding root, a late place in PP's order) keeps a detour
@@ -384,6 +391,8 @@ def shorten(team: Team, plans: list, *, budget: float, excess: float, seed: int,
     if budget <= 0:
         return plans
     end = team.deadline.elapsed() + budget
+    if low is None:
+        low = team.no_wait()
     length = np.array([p.path_length() for p in plans])
     lb = np.array([shortest_path_length(sc, r.start_xy, r.goal_xy, r.shape, r.size) for r in sc.robots])
     for rnd in range(rounds):
@@ -398,7 +407,7 @@ def shorten(team: Team, plans: list, *, budget: float, excess: float, seed: int,
             others = {q: plans[q] for q in range(len(plans)) if q != r}
             cons = [trajectory_constraint(sc, q, p) for q, p in others.items()] + rule_constraints(team, r, others)
             lp = team.plan(r, cons, derive_seed(seed, 0x5407 + rnd, r), call_time=min(left, budget / 5.0),
-                           wait=False, counter="shorten")
+                           counter="shorten", low=low)
             if not lp or lp.path_length() >= length[r] - 1e-6:
                 continue
             trial = list(plans)
@@ -485,6 +494,11 @@ class PPParams:
         ``shorten_time = 0`` turns it off. Smaller
         teams are left as found: their paths are within 2-10 % of the lower
         bound already (bench/RESULTS.md) and their runtimes are what counts.
+    shorten_low_level : dict or None
+        Low-level parameters of the pass's calls, over ``low_level_params``
+        (checked like them). None: :data:`SHORTEN_LOW_LEVEL` where the low
+        level has those parameters (cBOT's lead may arrive up to 5 s later
+        than the earliest if that takes fewer moves; see :func:`shorten`).
     """
 
     low_level: str = "cbot"
@@ -501,6 +515,7 @@ class PPParams:
     shorten_time: float = 10.0
     shorten_excess: float = 0.2
     shorten_rounds: int = 1
+    shorten_low_level: dict | None = None
 
     def __post_init__(self):
         if self.order not in ("blocking", "length"):
@@ -518,14 +533,42 @@ def check_shorten(P) -> None:
         raise ValueError(f"shorten_team must be >= 0, got {P.shorten_team!r}")
     if not P.shorten_rounds >= 1:
         raise ValueError(f"shorten_rounds must be >= 1, got {P.shorten_rounds!r}")
+    if P.shorten_low_level is not None and not isinstance(P.shorten_low_level, dict):
+        raise ValueError(f"shorten_low_level must be a dict of low-level parameters or None, "
+                         f"got {P.shorten_low_level!r}")
 
 
-def shorten_if_large(P, team: Team, plans: list, seed: int, valid) -> list:
-    """:func:`shorten` with the planner's ``shorten_*`` parameters, for teams of more than ``shorten_team``."""
-    if len(plans) <= P.shorten_team or P.shorten_time <= 0:
+#: Low-level parameters of the shortening pass's calls (where the low level has them).
+SHORTEN_LOW_LEVEL = {"lead_slack": 5.0}
+
+
+def shorten_planner(P, team: Team) -> LowLevelPlanner:
+    """The low level of the shortening pass: the team's, without waiting replans, with
+    ``P.shorten_low_level`` (None: :data:`SHORTEN_LOW_LEVEL` where it applies) over its parameters."""
+    if P.shorten_low_level is None:
+        return with_params_off(team.no_wait(), SHORTEN_LOW_LEVEL)
+    low = low_level_for(P.low_level, {**P.low_level_params, **P.shorten_low_level}, len(team.scenario.robots),
+                        P.small_team)
+    return with_params_off(low, {"warm_wait": 0.0})
+
+
+def shorten_setup(P, team: Team) -> LowLevelPlanner | None:
+    """The pass's planner (:func:`shorten_planner`) when the team gets the pass, else None.
+
+    Called when a solve starts, so that bad ``shorten_low_level`` values are
+    reported before any planning."""
+    if len(team.scenario.robots) <= P.shorten_team or P.shorten_time <= 0:
+        return None
+    return shorten_planner(P, team)
+
+
+def shorten_if_large(P, team: Team, plans: list, seed: int, valid, low: LowLevelPlanner | None) -> list:
+    """:func:`shorten` with the planner's ``shorten_*`` parameters and the planner ``low`` of
+    :func:`shorten_setup` (None: no pass)."""
+    if low is None:
         return plans
     return shorten(team, plans, budget=P.shorten_time, excess=P.shorten_excess, seed=seed, valid=valid,
-                   rounds=P.shorten_rounds)
+                   rounds=P.shorten_rounds, low=low)
 
 
 class PrioritizedPlanner(Planner):
@@ -537,6 +580,7 @@ class PrioritizedPlanner(Planner):
         P: PPParams = self.params
         low = low_level_for(P.low_level, P.low_level_params, len(scenario.robots), P.small_team)
         team = Team(scenario, low, deadline, P.low_level_time)
+        pass_low = shorten_setup(P, team)
         N = len(scenario.robots)
         rng = np.random.default_rng(derive_seed(seed, 0x5050))
         order = priority_order(scenario, quick=deadline.remaining() < P.quick_order_below, rule=P.order)
@@ -563,7 +607,7 @@ class PrioritizedPlanner(Planner):
                                                                                           team.spec.pairs)
                 if not left:
                     full = shorten_if_large(P, team, full, seed, lambda pl, r: still_valid(
-                        team, r, pl[r], {q: p for q, p in enumerate(pl) if q != r}, []))
+                        team, r, pl[r], {q: p for q, p in enumerate(pl) if q != r}, []), pass_low)
                     return team.result(self.name, full, stats=stats(order=order))
                 found += len(left)
                 failed = left[0].j if left[0].j in plans else left[0].i
