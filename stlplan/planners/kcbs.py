@@ -145,7 +145,7 @@ from ..scenario import Scenario
 from .base import Deadline, LowLevelPlan, Planner, register
 from .cbot import CBOTPlanner
 from .cbot_group import plan_joint
-from .prioritized import (Team, check_shorten, derive_seed, low_level_for, plan_in_order, priority_order,
+from .prioritized import (ShortenParams, Team, derive_seed, low_level_for, plan_in_order, priority_order,
                           shorten_if_large, shorten_setup, trajectory_constraint)
 from .spec import reach_ok
 
@@ -153,7 +153,7 @@ __all__ = ["KCBSParams", "KCBSPlanner", "plan_group", "conflict_constraint", "ST
 
 
 @dataclass(frozen=True)
-class KCBSParams:
+class KCBSParams(ShortenParams):
     """Parameters of K-CBS / STL-KCBS (defaults for ``stlcbot``).
 
     Attributes
@@ -257,18 +257,10 @@ class KCBSParams:
         Meta-robots of at most this many members are first planned in their
         composite state (:mod:`stlplan.planners.cbot_group`, cBOT low level
         only); 0 turns that off.
-    shorten_team, shorten_time, shorten_excess, shorten_rounds
-        Teams of more than ``shorten_team`` robots get a length-improving
-        pass of at most ``shorten_time`` seconds and ``shorten_rounds``
-        rounds over the solution (robots
-        longer than ``1 + shorten_excess`` times their lower bound replanned
-        against all the others, kept when shorter and still conflict-free
-        by this planner's detection;
-        :func:`stlplan.planners.prioritized.shorten`); 0 s turns it off.
-    shorten_low_level : dict or None
-        Low-level parameters of the pass's calls over ``low_level_params``;
-        None: ``prioritized.SHORTEN_LOW_LEVEL`` where the low level has them
-        (cBOT's lead may arrive up to 5 s late when that takes fewer moves).
+    shorten_team, shorten_time, shorten_excess, shorten_rounds, shorten_low_level
+        The length-improving pass
+        (:class:`stlplan.planners.prioritized.ShortenParams`; conflict-free
+        by this planner's detection).
     lazy_children : bool
         Plan a conflict's second child only when needed: when the first
         child has no more conflicts than its parent, the second goes into the
@@ -305,14 +297,9 @@ class KCBSParams:
     crowd_conflicts: float = 4.0
     lazy_children: bool = True
     joint_max: int = 4
-    shorten_team: int = 20
-    shorten_time: float = 10.0
-    shorten_excess: float = 0.2
-    shorten_rounds: int = 1
-    shorten_low_level: dict | None = None
 
     def __post_init__(self):
-        check_shorten(self)
+        super().__post_init__()
         if self.avoid not in ("auto", "all", "conflicts", "root", "none"):
             raise ValueError(f"avoid must be 'auto', 'all', 'conflicts', 'root' or 'none', got {self.avoid!r}")
         if self.avoid_time is not None and not self.avoid_time > 0:

@@ -77,7 +77,7 @@ from .spec import spec_constraints
 
 __all__ = ["PPParams", "PrioritizedPlanner", "Team", "plan_in_order", "still_valid", "trajectory_constraint",
            "rule_constraints", "start_guard_constraint", "derive_seed", "priority_order", "endpoint_blocking",
-           "low_level_for", "shorten", "SHORTEN_LOW_LEVEL"]
+           "low_level_for", "shorten", "ShortenParams", "SHORTEN_LOW_LEVEL"]
 
 
 # --------------------------------------------------------------------------- seeds
@@ -450,9 +450,52 @@ def with_params_off(low: LowLevelPlanner, values: dict) -> LowLevelPlanner:
     return type(low)(dataclasses.replace(low.params, **change)) if change else low
 
 
+@dataclass(frozen=True)
+class ShortenParams:
+    """Parameters of the length-improving pass, shared by PP and K-CBS (their params extend this).
+
+    Attributes
+    ----------
+    shorten_team, shorten_time, shorten_excess, shorten_rounds
+        Teams of more than ``shorten_team`` robots get a length-improving
+        pass (:func:`shorten`) of at most ``shorten_time`` seconds and
+        ``shorten_rounds`` rounds after the first solution, over the robots
+        longer than ``1 + shorten_excess`` times their lower bound (each
+        replanned against all the others, kept when shorter and still
+        conflict-free by the planner's own detection); ``shorten_time = 0``
+        turns it off. Smaller teams are left as found: their paths are within
+        2-10 % of the lower bound already (bench/RESULTS.md) and their
+        runtimes are what counts.
+    shorten_low_level : dict or None
+        Low-level parameters of the pass's calls, over ``low_level_params``
+        (checked like them). None: :data:`SHORTEN_LOW_LEVEL` where the low
+        level has those parameters (cBOT's lead may arrive up to 5 s later
+        than the earliest if that takes fewer moves; see :func:`shorten`).
+    """
+
+    shorten_team: int = 20
+    shorten_time: float = 10.0
+    shorten_excess: float = 0.2
+    shorten_rounds: int = 1
+    shorten_low_level: dict | None = None
+
+    def __post_init__(self):
+        if not self.shorten_time >= 0:
+            raise ValueError(f"shorten_time must be >= 0, got {self.shorten_time!r}")
+        if not self.shorten_excess >= 0:
+            raise ValueError(f"shorten_excess must be >= 0, got {self.shorten_excess!r}")
+        if not self.shorten_team >= 0:
+            raise ValueError(f"shorten_team must be >= 0, got {self.shorten_team!r}")
+        if not self.shorten_rounds >= 1:
+            raise ValueError(f"shorten_rounds must be >= 1, got {self.shorten_rounds!r}")
+        if self.shorten_low_level is not None and not isinstance(self.shorten_low_level, dict):
+            raise ValueError(f"shorten_low_level must be a dict of low-level parameters or None, "
+                             f"got {self.shorten_low_level!r}")
+
+
 # --------------------------------------------------------------------------- PP
 @dataclass(frozen=True)
-class PPParams:
+class PPParams(ShortenParams):
     """Parameters of prioritized planning.
 
     Attributes
@@ -486,19 +529,8 @@ class PPParams:
         A guarded robot that fails again moves to the front of the order
         (once per robot; then random orders), which keeps most other plans
         valid for ``reuse``; off: a new random order at once.
-    shorten_team, shorten_time, shorten_excess, shorten_rounds
-        Teams of more than ``shorten_team`` robots get a length-improving
-        pass (:func:`shorten`) of at most ``shorten_time`` seconds and
-        ``shorten_rounds`` rounds after the first solution, over the robots
-        longer than ``1 + shorten_excess`` times their lower bound;
-        ``shorten_time = 0`` turns it off. Smaller
-        teams are left as found: their paths are within 2-10 % of the lower
-        bound already (bench/RESULTS.md) and their runtimes are what counts.
-    shorten_low_level : dict or None
-        Low-level parameters of the pass's calls, over ``low_level_params``
-        (checked like them). None: :data:`SHORTEN_LOW_LEVEL` where the low
-        level has those parameters (cBOT's lead may arrive up to 5 s later
-        than the earliest if that takes fewer moves; see :func:`shorten`).
+    shorten_team, shorten_time, shorten_excess, shorten_rounds, shorten_low_level
+        The length-improving pass (:class:`ShortenParams`).
     """
 
     low_level: str = "cbot"
@@ -511,31 +543,11 @@ class PPParams:
     small_team: int = 4
     reuse: bool = True
     promote: bool = True
-    shorten_team: int = 20
-    shorten_time: float = 10.0
-    shorten_excess: float = 0.2
-    shorten_rounds: int = 1
-    shorten_low_level: dict | None = None
 
     def __post_init__(self):
         if self.order not in ("blocking", "length"):
             raise ValueError(f"order must be 'blocking' or 'length', got {self.order!r}")
-        check_shorten(self)
-
-
-def check_shorten(P) -> None:
-    """Validate the ``shorten_*`` parameters (shared by PP and K-CBS)."""
-    if not P.shorten_time >= 0:
-        raise ValueError(f"shorten_time must be >= 0, got {P.shorten_time!r}")
-    if not P.shorten_excess >= 0:
-        raise ValueError(f"shorten_excess must be >= 0, got {P.shorten_excess!r}")
-    if not P.shorten_team >= 0:
-        raise ValueError(f"shorten_team must be >= 0, got {P.shorten_team!r}")
-    if not P.shorten_rounds >= 1:
-        raise ValueError(f"shorten_rounds must be >= 1, got {P.shorten_rounds!r}")
-    if P.shorten_low_level is not None and not isinstance(P.shorten_low_level, dict):
-        raise ValueError(f"shorten_low_level must be a dict of low-level parameters or None, "
-                         f"got {P.shorten_low_level!r}")
+        super().__post_init__()
 
 
 #: Low-level parameters of the shortening pass's calls (where the low level has them).
