@@ -20,10 +20,10 @@ layer that reaches the goal cell at or after the time from which the goal
 spot stays free for good (``park_time``); walking back through the stored
 layers, each step picks the predecessor cell with the smallest cost-to-go to
 the goal (so the lead advances as early as it can and waits where it must).
-Layers use numpy slicing only; the blocked cells of a layer are computed
-once per constraint set, so the first lead of a low-level call over 30 m
-with 35 constraints costs about 15-35 ms and every further one (from
-another node of the same search) a few ms.
+Layers are bit sets (each grid row packed into 64-bit words, so a move in
+one direction is a row offset and a one-bit shift) swept by compiled
+kernels (:mod:`stlplan._lead_kernel`, numba); the blocked cells of a layer
+are painted once per constraint set, the first time a sweep needs them.
 
 That walk gives the *early* lead: it advances wherever it can, and when an
 oncoming robot takes the cell it pressed into it steps back and forth. Two
@@ -34,8 +34,8 @@ half-turn takes 4.5 s, and it has no reverse gear):
   neighbours costs 1, staying 0) among those that reach the goal at the
   earliest layer, or up to ``slack`` seconds later. The *tube* (cells of
   each layer from which the goal is still reachable in time) comes from a
-  boolean backward sweep; the moves to go from a min-plus backward sweep
-  over the tube's bounding box of each layer (:func:`_shortest_walk`); the
+  backward sweep of the bit sets; the moves to go from a min-plus backward
+  sweep over the tube's cells (:func:`_shortest_walk`); the
   forward walk keeps its direction on ties. It waits instead of dithering.
 * ``retreat``: a move may raise the cost-to-go by at most that many metres
   (sideways is fine, backing off is not). Such a lead is used when it
@@ -43,9 +43,11 @@ half-turn takes 4.5 s, and it has no reverse gear):
   (whose sweep comes first and bounds it), else the unrestricted one:
   backing into a pocket is sometimes the only way.
 
-In calls of a 50-robot cross-hall (35-48 constraints) a short,
-non-retreating lead costs about 6-20 ms (the early one about 6 ms); cBOT
-uses it in crowded calls only (``CBOTParams.crowd``).
+In calls of a 50-robot cross-hall (30-48 constraints) a short,
+non-retreating lead (two sweeps and the walk) costs 2.8 ms on average,
+against 17.7 ms with numpy slicing on boolean grids, the same leads
+(bench/RESULTS.md, section 9); cBOT uses it in crowded calls only
+(``CBOTParams.crowd``).
 
 The lead is optimistic (it ignores the unicycle's turning and acceleration
 limits and checks only at layer instants), so it is a *cost*, never a
@@ -83,17 +85,6 @@ def park_time(cons: ConstraintSet, p: np.ndarray, shape: str, size: float, dt: f
     if bad[-1] >= k1:
         return math.inf
     return max(t0, float(t[bad[-1] + 1]))
-
-
-def _dilate(mask: np.ndarray) -> np.ndarray:
-    """One-cell dilation (3 x 3 square), by slicing."""
-    out = mask.copy()
-    out[1:] |= mask[:-1]
-    out[:-1] |= mask[1:]
-    col = out.copy()
-    out[:, 1:] |= col[:, :-1]
-    out[:, :-1] |= col[:, 1:]
-    return out
 
 
 class SpaceTimeLead:
@@ -150,26 +141,25 @@ class SpaceTimeLead:
             return None
         extra = int(round(slack / tau)) if shape == "short" else 0
 
-        def sweep(M, grow):  # holding may be what made it impossible: then leave at once
+        def sweep(M, allow):  # holding may be what made it impossible: then leave at once
             for hh in ((hold, 0.0) if hold > 0.0 else (0.0,)):
-                layers = grid.sweep(start, goal, m0, M, hh, t_park, grow, extra)
+                layers = grid.sweep(start, goal, m0, M, hh, t_park, allow, extra)
                 if layers is not None:
                     return layers
             return None
 
-        layers = sweep(grid.M, _dilate)
+        layers = sweep(grid.M, None)
         if layers is None:
             return None
         allow = grid.allow(retreat)
         if allow is not None:
-            kept = sweep(min(grid.M, m0 + len(layers) - 1 + int(math.ceil(retreat_wait / tau))),
-                         lambda X: _grow(X, allow))
+            kept = sweep(min(grid.M, m0 + len(layers) - 1 + int(math.ceil(retreat_wait / tau))), allow)
             if kept is not None:
                 layers = kept
             else:
                 allow = None
         if shape == "short":
-            path = _shortest_walk(layers, start, goal, allow)
+            path = _shortest_walk(layers, start, goal, allow, ny=len(grid.gy))
         else:
             path = grid.walk_back(layers, goal, allow)
         xy = np.column_stack([grid.gx[path[:, 0]], grid.gy[path[:, 1]]])
@@ -179,7 +169,12 @@ class SpaceTimeLead:
         return cls(t, xy, float(t[-1]))
 
 
-_STEPS = [(di, dj) for di in (-1, 0, 1) for dj in (-1, 0, 1)]
+_STEPS = [(di, dj) for di in (-1, 0, 1) for dj in (-1, 0, 1)]  # step s = 3 (di + 1) + (dj + 1); 4: stay
+
+
+def _kernel():
+    from . import _lead_kernel  # numba: imported on first use (stlplan._dijkstra's reason)
+    return _lead_kernel
 
 
 def _shift(di: int, dj: int, nx: int, ny: int):
@@ -189,86 +184,24 @@ def _shift(di: int, dj: int, nx: int, ny: int):
     return src, dst
 
 
-def _grow(mask: np.ndarray, allow: dict) -> np.ndarray:
-    """One layer's moves: stay, or step s from the cells where ``allow[s]`` permits it."""
-    out = mask.copy()
-    for (di, dj), A in allow.items():
-        src, dst = _shift(di, dj, *mask.shape)
-        out[dst] |= (mask & A)[src]
-    return out
+_NO_ALLOW = np.zeros((9, 1, 1), np.uint64)
 
 
-def _min3(A: np.ndarray) -> np.ndarray:
-    """3 x 3 minimum filter (edges: the cells that exist), by slicing."""
-    B = A.copy()
-    np.minimum(B[1:], A[:-1], out=B[1:])
-    np.minimum(B[:-1], A[1:], out=B[:-1])
-    C = B.copy()
-    np.minimum(C[:, 1:], B[:, :-1], out=C[:, 1:])
-    np.minimum(C[:, :-1], B[:, 1:], out=C[:, :-1])
-    return C
-
-
-def _shortest_walk(layers, start, goal, allow=None) -> np.ndarray:
+def _shortest_walk(layers: np.ndarray, start, goal, allow=None, *, ny: int) -> np.ndarray:
     """A walk (one cell per layer) from ``start`` in the first layer to ``goal`` in the last with the fewest moves.
 
-    A move goes to one of the 8 neighbours (one cell, inf-norm) and costs 1; staying costs 0; every cell of
-    the walk lies in its layer's set. The tube (cells of each layer that reach the goal in time) comes from a
-    boolean backward sweep; the number of moves to go is then a backward min-plus sweep over the tube's
-    bounding box of each layer; the forward walk takes, among the optimal moves (staying included), an
-    allowed one (``allow``) that keeps the last direction, else the first allowed one of ``_STEPS``, else any."""
-    nx, ny = layers[0].shape
+    ``layers``: bit-packed (n, nx, W) (:func:`stlplan._lead_kernel.pack` of (n, nx, ny)); ``allow``: packed
+    (9, nx, W) per step, or None. A move goes to one of the 8 neighbours (one cell, inf-norm) and costs 1;
+    staying costs 0; every cell of the walk lies in its layer's set. The tube (cells of each layer that
+    reach the goal in time) comes from a backward sweep of the bit sets; the number of moves to go is then a
+    backward min-plus sweep over the tube's cells; the forward walk takes, among the optimal moves (staying
+    included), an allowed one (``allow``) that keeps the last direction, else the first allowed one of
+    ``_STEPS``, else any."""
     n = len(layers)
-    # the tube and its boxes, each layer's computed on the next layer's box grown by one cell
-    big = np.float32(1e9)
-    D = [None] * n  # per layer: (i0, i1, j0, j1, moves to go on that box, big outside the tube)
-    D[-1] = (goal[0], goal[0] + 1, goal[1], goal[1] + 1, np.zeros((1, 1), np.float32))
-    Tn = np.ones((1, 1), bool)  # the next layer's tube on its box
-    for k in range(n - 2, -1, -1):
-        p0, p1, q0, q1, V = D[k + 1]
-        a0, a1, b0, b1 = max(0, p0 - 1), min(nx, p1 + 1), max(0, q0 - 1), min(ny, q1 + 1)
-        G = np.zeros((a1 - a0, b1 - b0), bool)
-        G[p0 - a0:p1 - a0, q0 - b0:q1 - b0] = Tn
-        T = _dilate(G) & layers[k][a0:a1, b0:b1]
-        ii = np.flatnonzero(T.any(axis=1))
-        jj = np.flatnonzero(T.any(axis=0))
-        if not len(ii):  # cannot happen: every layer's set was grown from the one before
-            return np.array([start] * n)
-        i0, i1, j0, j1 = a0 + int(ii[0]), a0 + int(ii[-1]) + 1, b0 + int(jj[0]), b0 + int(jj[-1]) + 1
-        W = np.full((a1 - a0, b1 - b0), big, np.float32)
-        W[p0 - a0:p1 - a0, q0 - b0:q1 - b0] = V
-        M = _min3(W) + 1.0
-        np.minimum(M, W, out=M)
-        Tn = T[i0 - a0:i1 - a0, j0 - b0:j1 - b0]
-        M = M[i0 - a0:i1 - a0, j0 - b0:j1 - b0]
-        M[~Tn] = big
-        D[k] = (i0, i1, j0, j1, M)
-
-    def val(k, i, j):
-        i0, i1, j0, j1, V = D[k]
-        return V[i - i0, j - j0] if (i0 <= i < i1 and j0 <= j < j1) else big
-
-    i, j = start
-    path = [(i, j)]
-    last = (0, 0)
-    for k in range(1, n):
-        here = val(k - 1, i, j)
-        best, score = None, None
-        for s in _STEPS:
-            a, b = i + s[0], j + s[1]
-            v = val(k, a, b) + (0.0 if s == (0, 0) else 1.0)
-            if v > here + 1e-3:
-                continue
-            sc = (0 if (allow is None or s == (0, 0) or allow[s][i, j]) else 2) + (0 if s == last else 1)
-            if best is None or sc < score:
-                best, score = s, sc
-        if best is None:  # cannot happen: the walk stays in the tube
-            best = (0, 0)
-        i, j = i + best[0], j + best[1]
-        if best != (0, 0):
-            last = best
-        path.append((i, j))
-    return np.array(path)
+    path = np.empty((n, 2), np.intp)
+    _kernel().shortest_walk(layers, n, ny, start[0], start[1], goal[0], goal[1],
+                            _NO_ALLOW if allow is None else allow, allow is not None, path)
+    return path
 
 
 class _LayerGrid:
@@ -298,10 +231,14 @@ class _LayerGrid:
         X, Y = np.meshgrid(self.gx, self.gy, indexing="ij")
         self.F = field(np.stack([X, Y], axis=-1))
         self.M = int(math.floor(horizon / tau + 1e-9))
+        self.freeP = _kernel().pack(self.free)
         self._t_park = None
-        self._blocked: dict = {}
+        self._blocked = None  # packed blocked cells per layer, painted by the sweeps as they need them
+        self._have = np.zeros(1, bool)
         items = cons.items
         self.items = bool(items)
+        self.ilo = self.ihi = self.jlo = self.jhi = np.zeros((1, 1), np.intp)
+        self.act = np.zeros((1, 1), bool)
         if items:
             tl = tau * np.arange(self.M + 1)
             Q = np.stack([c.position(tl) for c in items])  # (C, M+1, 2)
@@ -317,72 +254,38 @@ class _LayerGrid:
             self.jhi = np.clip(np.floor((Q[..., 1] + w - ymin) / h - 0.5), -1, ny - 1).astype(np.intp)
             self.act = act & (self.ihi >= self.ilo) & (self.jhi >= self.jlo)
 
-    def sweep(self, start, goal, m0: int, M: int, hold: float, t_park: float, grow, extra: int = 0):
-        """The reachable cells of each layer from ``start`` at layer m0 until the first layer that holds
-        ``goal`` at or after ``t_park`` (then up to ``extra`` layers more, cut after the last that holds
-        it; the arrival layer is m0 + len - 1); None when no layer up to M does."""
+    def sweep(self, start, goal, m0: int, M: int, hold: float, t_park: float, allow=None, extra: int = 0):
+        """The reachable cells of each layer (bit-packed, (n, nx, W)) from ``start`` at layer m0 until the
+        first layer that holds ``goal`` at or after ``t_park`` (then up to ``extra`` layers more, cut after
+        the last that holds it; the arrival layer is m0 + n - 1); None when no layer up to M does. Each
+        layer: the previous one grown by a move (a step s only from the cells of ``allow[s]``, if given),
+        minus the static and the blocked cells; while holding (up to ``hold`` s), the start cell only,
+        unless it is blocked."""
+        K = _kernel()
         tau = self.tau
-        layers = []
-        R = np.zeros(self.free.shape, bool)
-        R[start] = True
-        layers.append(R)
-        arrive = -1
         m_hold = m0 + int(math.floor(hold / tau + 1e-9))
-        last = M if extra <= 0 else None
-        for m in range(m0 + 1, M + 1):
-            blocked = self.blocked(m)
-            if m <= m_hold:  # holding at the start, unless the start is taken
-                Rh = R if blocked is None else R & ~blocked
-                if Rh.any():
-                    layers.append(Rh)
-                    R = Rh
-                    continue
-            R = grow(R) & self.free
-            if blocked is not None:
-                R &= ~blocked
-            if not R.any():
-                break
-            layers.append(R)
-            if arrive < 0:
-                if R[goal] and m * tau >= t_park - 1e-9:
-                    arrive = m
-                    if extra <= 0:
-                        break
-                    last = min(M, m + extra)
-            elif R[goal]:
-                arrive = m
-            if last is not None and m >= last:
-                break
-        if arrive < 0:
-            return None
-        del layers[arrive - m0 + 1:]
-        return layers
+        layers = np.empty((max(1, M - m0 + 1),) + self.freeP.shape, np.uint64)
+        if self.items and self._blocked is None:
+            self._blocked = np.empty((self.M + 1,) + self.freeP.shape, np.uint64)
+            self._have = np.zeros(self.M + 1, bool)
+        n = K.sweep(self.freeP, _NO_ALLOW if allow is None else allow, allow is not None,
+                    self._blocked if self.items else _NO_ALLOW, self._have, self.ilo, self.ihi, self.jlo,
+                    self.jhi, self.act, self.items, start[0], start[1], goal[0], goal[1], m0, M, m_hold,
+                    float(tau), float(t_park), int(extra), layers)
+        return layers[:n] if n else None
 
     def walk_back(self, layers, goal, allow=None) -> np.ndarray:
         """From the goal in the last layer back to the first, each step to the predecessor (3 x 3, staying
         included, the step allowed by ``allow``) with the smallest cost-to-go; ties: stay."""
-        F, h = self.F, self.h
-        nx, ny = self.free.shape
-        path = [goal]
-        i, j = goal
-        for k in range(len(layers) - 2, -1, -1):
-            i0, i1, j0, j1 = max(0, i - 1), min(nx, i + 2), max(0, j - 1), min(ny, j + 2)
-            sub = layers[k][i0:i1, j0:j1]
-            cost = np.where(sub, F[i0:i1, j0:j1], np.inf)
-            if allow is not None:
-                for a in range(i0, i1):
-                    for b in range(j0, j1):
-                        if (a, b) != (i, j) and not allow[i - a, j - b][a, b]:
-                            cost[a - i0, b - j0] = np.inf
-            if sub[i - i0, j - j0]:
-                cost[i - i0, j - j0] -= 1e-3 * h  # ties: stay
-            a, b = np.unravel_index(int(np.argmin(cost)), cost.shape)
-            i, j = i0 + int(a), j0 + int(b)
-            path.append((i, j))
-        return np.array(path[::-1])
+        n = len(layers)
+        path = np.empty((n, 2), np.intp)
+        _kernel().walk_back(layers, n, goal[0], goal[1], self.F, float(self.h),
+                            _NO_ALLOW if allow is None else allow, allow is not None, path)
+        return path
 
     def allow(self, retreat: float):
-        """Per step s, the cells from which s raises the cost-to-go by at most ``retreat`` (None: all)."""
+        """Per step s, the cells from which s raises the cost-to-go by at most ``retreat``, packed (9, nx, W)
+        (None: all)."""
         if not math.isfinite(retreat):
             return None
         cache = self.__dict__.setdefault("_allow", {})
@@ -390,14 +293,13 @@ class _LayerGrid:
         if A is None:
             F = np.where(np.isfinite(self.F), self.F, 1e9)
             nx, ny = F.shape
-            A = {}
-            for di, dj in _STEPS:
+            A = np.ones((9, nx, ny), bool)
+            for s, (di, dj) in enumerate(_STEPS):
                 if di or dj:
-                    M = np.zeros((nx, ny), bool)
+                    A[s] = False
                     src, dst = _shift(di, dj, nx, ny)
-                    M[src] = F[dst] <= F[src] + retreat
-                    A[di, dj] = M
-            cache[retreat] = A
+                    A[s][src] = F[dst] <= F[src] + retreat
+            A = cache[retreat] = _kernel().pack(A)
         return A
 
     def cell(self, p):
@@ -410,19 +312,6 @@ class _LayerGrid:
             r = self.robot
             self._t_park = park_time(self.cons, r.goal_xy, r.shape, r.size, self.scenario.dt, self.need)
         return max(self._t_park, t0)
-
-    def blocked(self, m: int):
-        """Cells blocked at layer m or m - 1 (the move between them), or None when nothing is."""
-        if not self.items:
-            return None
-        hit = self._blocked.get(m)
-        if hit is None:
-            B = np.zeros(self.free.shape, bool)
-            for mm in (m - 1, m):
-                for c in np.flatnonzero(self.act[:, mm]):
-                    B[self.ilo[c, mm]:self.ihi[c, mm] + 1, self.jlo[c, mm]:self.jhi[c, mm] + 1] = True
-            hit = self._blocked[m] = B
-        return hit
 
 
 def _bounds_free(gx, gy, bounds, clear) -> np.ndarray:

@@ -5,9 +5,11 @@ import math
 import numpy as np
 import pytest
 
+import lead_reference
+from stlplan._lead_kernel import pack, unpack
 from stlplan.constraints import ConstraintSet, MovingFootprint
 from stlplan.costtogo import CostToGo
-from stlplan.guide import SpaceTimeLead, park_time
+from stlplan.guide import SpaceTimeLead, _shortest_walk, park_time
 from stlplan.planners import make_planner
 from stlplan.result import Status
 from stlplan.scenario import scenario_from_dict
@@ -122,19 +124,17 @@ def test_lead_and_cost_to_go_grids_of_the_same_cell_size_do_not_share_a_cache_en
 
 
 def _reachable_layers(free, start, n):
-    from stlplan.guide import _dilate
     R = np.zeros(free[0].shape, bool)
     R[start] = True
     layers = [R]
     for k in range(1, n):
-        R = _dilate(R) & free[k]
+        R = lead_reference.dilate(R) & free[k]
         layers.append(R)
     return layers
 
 
 @pytest.mark.parametrize("seed", range(8))
 def test_shortest_walk_has_the_fewest_moves_and_stays_in_its_layers(seed):
-    from stlplan.guide import _shortest_walk
     rng = np.random.default_rng(seed)
     n, shape = 14, (9, 8)
     free = rng.random((n,) + shape) > 0.35
@@ -158,7 +158,7 @@ def test_shortest_walk_has_the_fewest_moves_and_stays_in_its_layers(seed):
                     if 0 <= a < shape[0] and 0 <= b < shape[1] and layers[k][a, b]:
                         nxt[a, b] = min(nxt[a, b], best[i, j] + (1 if (di or dj) else 0))
         best = nxt
-    path = _shortest_walk(layers, start, goal)
+    path = _shortest_walk(pack(np.array(layers)), start, goal, ny=shape[1])
     assert len(path) == n and tuple(path[0]) == start and tuple(path[-1]) == goal
     assert all(layers[k][tuple(p)] for k, p in enumerate(path))
     steps = np.abs(np.diff(path, axis=0))
@@ -222,3 +222,78 @@ def test_lead_that_does_not_back_off_and_its_fallback(shape):
     assert lead.t[np.argmin(lead.xy[:, 1])] > 5.0
     q = b.position(lead.t)
     assert (np.max(np.abs(lead.xy - q), axis=1) - 0.4 - b.margin)[1:-1].min() > 0.1
+
+
+@pytest.mark.parametrize("ny", [1, 7, 63, 64, 65, 130])
+def test_pack_round_trip(ny):
+    m = np.random.default_rng(ny).random((3, 5, ny)) > 0.5
+    P = pack(m)
+    assert P.dtype == np.uint64 and P.shape == (3, 5, (ny + 63) // 64)
+    assert np.array_equal(unpack(P, ny), m)
+
+
+def _allow_of(F, retreat):
+    nx, ny = F.shape
+    A = {}
+    for di, dj in lead_reference.STEPS:
+        if di or dj:
+            M = np.zeros((nx, ny), bool)
+            src, dst = lead_reference.shift(di, dj, nx, ny)
+            M[src] = F[dst] <= F[src] + retreat
+            A[di, dj] = M
+    P = np.ones((9, nx, ny), bool)
+    for (di, dj), M in A.items():
+        P[3 * (di + 1) + dj + 1] = M
+    return A, pack(P)
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_lead_kernels_match_the_numpy_reference(seed):
+    """The bit-packed sweep, shortest walk and walk back give exactly what plain numpy on boolean grids gives
+    (random grids across word boundaries, moving boxes, holds, slack layers, restricted steps)."""
+    from stlplan import _lead_kernel as K
+
+    rng = np.random.default_rng(seed)
+    found = 0
+    for _ in range(6):
+        nx, ny = int(rng.integers(4, 40)), int(rng.choice([5, 31, 64, 65, 90, 140]))
+        free = rng.random((nx, ny)) > rng.uniform(0.0, 0.2)
+        M, C = int(rng.integers(5, 90)), int(rng.integers(0, 8))
+        ilo = rng.integers(0, nx, (C, M + 1))
+        ihi = np.minimum(ilo + rng.integers(-1, 4, (C, M + 1)), nx - 1)
+        jlo = rng.integers(0, ny, (C, M + 1))
+        jhi = np.minimum(jlo + rng.integers(-1, 70, (C, M + 1)), ny - 1)
+        act = (rng.random((C, M + 1)) > 0.3) & (ihi >= ilo) & (jhi >= jlo)
+        cells = np.argwhere(free)
+        start = tuple(int(v) for v in cells[rng.integers(len(cells))])
+        goal = tuple(int(v) for v in cells[rng.integers(len(cells))])
+        m0 = int(rng.integers(0, 4))
+        m_hold = m0 + int(rng.integers(0, 6))
+        tau, t_park, extra = 0.25, float(rng.uniform(0, 10)), int(rng.choice([0, 0, 3, 12]))
+        F = rng.uniform(0, 30, (nx, ny))
+        A_ref, A_pk = _allow_of(F, float(rng.choice([0.0, 0.5, 5.0])))
+        for restricted in (False, True):
+            allow_ref, allow_pk = (A_ref, A_pk) if restricted else (None, None)
+            ref = lead_reference.sweep(
+                free, (lambda m: lead_reference.blocked_of(free.shape, ilo, ihi, jlo, jhi, act, m)) if C else
+                (lambda m: None), start, goal, m0, M, m_hold, tau, t_park, allow_ref, extra)
+            layers = np.empty((M - m0 + 1, nx, (ny + 63) // 64), np.uint64)
+            blocked = np.empty((M + 1, nx, (ny + 63) // 64), np.uint64)
+            have = np.zeros(M + 1, bool)
+            none = np.zeros((9, 1, 1), np.uint64)
+            n = K.sweep(pack(free), none if allow_pk is None else allow_pk, restricted, blocked, have,
+                        ilo, ihi, jlo, jhi, act, C > 0, start[0], start[1], goal[0], goal[1], m0, M,
+                        m_hold, tau, t_park, extra, layers)
+            if ref is None:
+                assert n == 0
+                continue
+            found += 1
+            assert n == len(ref)
+            assert np.array_equal(unpack(layers[:n], ny), np.array(ref))
+            path = _shortest_walk(layers[:n], start, goal, allow_pk, ny=ny)
+            assert np.array_equal(path, lead_reference.shortest_walk(ref, start, goal, allow_ref))
+            back = np.empty((n, 2), np.intp)
+            K.walk_back(layers[:n], n, goal[0], goal[1], F, 0.2, none if allow_pk is None else allow_pk,
+                        restricted, back)
+            assert np.array_equal(back, lead_reference.walk_back(ref, goal, F, 0.2, allow_ref))
+    assert found > 0
