@@ -58,6 +58,24 @@ def test_open_field_short_and_valid(seed):
     assert lp.path_length() <= 1.25 * lb
 
 
+def test_length_bound_cuts_long_branches_and_gives_up_on_an_impossible_bound():
+    import time
+
+    sc = _scenario(obstacles=[{"type": "box", "center": [5, 5], "size": [2, 2]}])
+    r = sc.robots[0]
+    lb = shortest_path_length(sc, r.start_xy, r.goal_xy, r.shape, r.size)
+    free = make_planner("cbot").plan(r, sc, seed=0, deadline=10.0)
+    assert free.path_length() > 1.03 * lb  # this seed's plan without a bound
+    lp = make_planner("cbot").plan(r, sc, ConstraintSet(length_bound=1.02 * lb), seed=0, deadline=10.0)
+    assert lp.status == Status.SOLVED and lp.path_length() < 1.02 * lb and lp.stats["pruned"] > 0
+    _check_plan(sc, lp)
+    # below the shortest way: the tree dies on the bound, long before the deadline, without restarts
+    t0 = time.perf_counter()
+    lp = make_planner("cbot").plan(r, sc, ConstraintSet(length_bound=0.9 * lb), seed=0, deadline=20.0)
+    assert lp.status == Status.FAILED and "length bound" in lp.message and lp.stats["pruned"] > 0
+    assert lp.stats.get("attempts", 1) == 1 and time.perf_counter() - t0 < 5.0
+
+
 def test_bugtrap_escape():
     # a U opening to the right; the robot starts inside, the goal lies behind the closed back
     walls = [{"type": "box", "center": [5, 3.5], "size": [5, 0.4]},
@@ -299,7 +317,7 @@ def test_compiled_grid_dijkstra_matches_scipy(seed):
     assert np.allclose(np.nan_to_num(a, posinf=-1), np.nan_to_num(b, posinf=-1), rtol=0, atol=1e-12)
 
 
-def test_warm_up_compiles_the_kernels_even_from_a_cold_cache(tmp_path):
+def test_warm_up_compiles_the_kernels_even_from_a_cold_cache(tmp_path):  # and the lead's (3.5 s cold)
     # a first compile of the cost-to-go kernel once ate warm_up's tiny plan's deadline, so the rollout kernel
     # compiled inside the first timed solve instead (the demo's first run: 0.8 s)
     import os
@@ -309,7 +327,9 @@ def test_warm_up_compiles_the_kernels_even_from_a_cold_cache(tmp_path):
     code = ("import stlplan.dynamics as D, stlplan.costtogo as C\n"
             "from stlplan.planners import warm_up\n"
             "warm_up()\n"
-            "assert D._NUMBA_ROLLOUT is not None and C._DIJKSTRA not in (None, False)\n")
+            "assert D._NUMBA_ROLLOUT is not None and C._DIJKSTRA not in (None, False)\n"
+            "from stlplan import _lead_kernel as K\n"
+            "assert all(f.signatures for f in (K.sweep, K.shortest_walk, K.walk_back))\n")
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr

@@ -305,6 +305,17 @@ def warm_up() -> float:
     sc = scenario_from_dict({"format": "stlplan.scenario/1", "name": "warm-up", "bounds": [0, 0, 4, 4],
                              "obstacles": [{"type": "box", "center": [2, 2], "size": [0.4, 0.4]}],
                              "robots": [{"name": "a", "start": [0.5, 0.5, 0], "goal": [3.5, 3.5]}]})
+    # the lead kernels (stlplan._lead_kernel: ~3.5 s to compile cold), both walks and a restricted sweep
+    from ..constraints import ConstraintSet, MovingFootprint
+    from ..costtogo import CostToGo
+    from ..guide import SpaceTimeLead
+
+    r = sc.robots[0]
+    cons = ConstraintSet([MovingFootprint("b", np.array([0.0, 4.0]), np.array([[3.5, 0.5], [0.5, 3.5]]), "box",
+                                          0.2, 0.0, math.inf, 0.1)])
+    for shape in ("early", "short"):
+        SpaceTimeLead.build(sc, r, cons, r.start_xy, 0.0, field=CostToGo.for_robot(sc, r), need=0.1, v_max=1.0,
+                            shape=shape, retreat=0.05)
     make_planner("cbot").plan(sc.robots[0], sc, seed=0, deadline=2.0)
     return time.perf_counter() - t0
 
