@@ -77,23 +77,16 @@ class ReachBy:
 
 @dataclass
 class ConstraintSet:
-    """A collection of :class:`MovingFootprint` constraints with fast queries.
-
-    ``length_bound``: a plan this long or longer is of no use to the caller
-    (the shortening pass asks for a plan shorter than the current one); a
-    low-level planner may prune what cannot end shorter (cBOT does) or
-    ignore it, and the caller checks the length. None: no bound.
-    """
+    """A collection of :class:`MovingFootprint` constraints with fast queries."""
 
     items: list[MovingFootprint] = field(default_factory=list)
     reach: list[ReachBy] = field(default_factory=list)
-    length_bound: float | None = None
 
     def __len__(self) -> int:
         return len(self.items)
 
     def __bool__(self) -> bool:
-        return bool(self.items) or bool(self.reach) or self.length_bound is not None
+        return bool(self.items) or bool(self.reach)
 
     def clearance(self, P: np.ndarray, t: np.ndarray, shape: str, size: float) -> np.ndarray:
         """Min clearance over all constraints of positions P (N,2) at times t (N,) -> (N,)."""

@@ -58,24 +58,6 @@ def test_open_field_short_and_valid(seed):
     assert lp.path_length() <= 1.25 * lb
 
 
-def test_length_bound_cuts_long_branches_and_gives_up_on_an_impossible_bound():
-    import time
-
-    sc = _scenario(obstacles=[{"type": "box", "center": [5, 5], "size": [2, 2]}])
-    r = sc.robots[0]
-    lb = shortest_path_length(sc, r.start_xy, r.goal_xy, r.shape, r.size)
-    free = make_planner("cbot").plan(r, sc, seed=0, deadline=10.0)
-    assert free.path_length() > 1.03 * lb  # this seed's plan without a bound
-    lp = make_planner("cbot").plan(r, sc, ConstraintSet(length_bound=1.02 * lb), seed=0, deadline=10.0)
-    assert lp.status == Status.SOLVED and lp.path_length() < 1.02 * lb and lp.stats["pruned"] > 0
-    _check_plan(sc, lp)
-    # below the shortest way: the tree dies on the bound, long before the deadline, without restarts
-    t0 = time.perf_counter()
-    lp = make_planner("cbot").plan(r, sc, ConstraintSet(length_bound=0.9 * lb), seed=0, deadline=20.0)
-    assert lp.status == Status.FAILED and "length bound" in lp.message and lp.stats["pruned"] > 0
-    assert lp.stats.get("attempts", 1) == 1 and time.perf_counter() - t0 < 5.0
-
-
 def test_bugtrap_escape():
     # a U opening to the right; the robot starts inside, the goal lies behind the closed back
     walls = [{"type": "box", "center": [5, 3.5], "size": [5, 0.4]},

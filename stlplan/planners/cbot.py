@@ -35,12 +35,6 @@ The tree is rooted at the start state; each iteration works at one node:
    from new nodes within ``connect_dist`` of the goal) passes the same checks.
    The returned trajectory ends at rest there.
 
-With a length bound (``ConstraintSet.length_bound``: only a plan shorter than
-it is of use, as in the multi-robot planners' shortening pass), a new node
-whose path so far plus 0.95 times its cost-to-go reaches the bound counts as
-a failed extension, and a goal branch that ends too long does not count; a
-tree that dies so ends the call (restarts would meet the same detours).
-
 Time is part of the search state (every node has a time on the ``dt`` grid)
 so slowing down and waiting (``v_min = 0``) are possible.
 """
@@ -470,8 +464,7 @@ class CBOTPlanner(LowLevelPlanner):
             lp = self._plan(robot, scenario, cons, seed + 7919 * k, deadline if last else deadline.sub(T), pb=pb)
             for key in ("samples", "expansions", "gp_fits", "failures", "leads"):
                 total[key] = total.get(key, 0) + lp.stats.get(key, 0)
-            # a tree that died on the length bound: other seeds would find the same detours too long
-            if lp or last or deadline.expired() or lp.message.startswith(("start blocked", _NO_SHORTER)):
+            if lp or last or deadline.expired() or lp.message.startswith("start blocked"):
                 lp.stats.update(total)
                 lp.stats["attempts"] = k + 1
                 return lp
@@ -556,10 +549,6 @@ class CBOTPlanner(LowLevelPlanner):
         else:
             tree = _Tree(prefix[-1].copy(), len(prefix) - 1)
         kroot = len(prefix) - 1
-        # length bound (ConstraintSet.length_bound): a branch whose length so far plus a lower bound of
-        # what is left (the cost-to-go) reaches it is cut, as is a goal branch that ends too long
-        bound = cons.length_bound
-        node_len = [_path_len(prefix[:, :2])]
         pb.lead = None
         leads = {}  # node -> the lead its subtree tracks (children inherit their parent's)
         use_lead = P.lead and len(cons.items) >= max(1, P.lead_min)
@@ -614,9 +603,6 @@ class CBOTPlanner(LowLevelPlanner):
             if cc is not None and np.min(cc) <= pb.con_need():
                 return None
             if not pb.parked_ok(end, tb[-1]):
-                return None
-            if bound is not None and node_len[i] + _path_len(br[:, :2]) >= bound:
-                stats["pruned"] = stats.get("pruned", 0) + 1
                 return None
             return br
 
@@ -734,24 +720,13 @@ class CBOTPlanner(LowLevelPlanner):
             if ok:
                 cc = pb.con_clear(seg[None], tseg)
                 ok = cc is None or np.min(cc) > pb.con_need()
-            cut = False
-            if ok and bound is not None:
-                seg_len = node_len[cur] + _path_len(np.vstack([S[None, :2], seg[:, :2]]))
-                togo = float(pb.field.value_and_heading(seg[-1:, :2])[0][0])
-                cut = seg_len + _TOGO_LOWER * togo >= bound
-                if cut:
-                    stats["pruned"] = stats.get("pruned", 0) + 1
-            if not ok or cut:
+            if not ok:
                 stats["failures"] += 1
                 tree.fails[cur] += 1
                 cur = self._random_parent(tree, rng, horizon_k - ext, P.max_fails)
                 if cur < 0:
-                    if stats.get("pruned"):
-                        return done(Status.FAILED, f"{_NO_SHORTER}: every node of the tree failed")
                     return done(Status.FAILED, "every node of the tree failed")
                 continue
-            if bound is not None:
-                node_len.append(seg_len)
             new = tree.add(seg[-1].copy(), kc + ext, cur, seg.copy())
             stats["expansions"] += 1
             br = goal_reached(new)
@@ -781,18 +756,6 @@ class CBOTPlanner(LowLevelPlanner):
     @staticmethod
     def _random_parent(tree: _Tree, rng, max_k: int, max_fails: int = 3) -> int:
         return random_valid_node(tree.fails, tree.k, rng, max_k, max_fails)
-
-
-#: The cost-to-go (16-neighbour grid geodesic around obstacles grown by the margin) overestimates the
-#: shortest way on by up to ~3 % (the grid's worst heading); a branch is cut on the length bound only when
-#: its length plus this share of the cost-to-go reaches it.
-_TOGO_LOWER = 0.95
-_NO_SHORTER = "no branch ends shorter than the length bound"
-
-
-def _path_len(xy: np.ndarray) -> float:
-    d = np.diff(xy, axis=0)
-    return float(np.hypot(d[:, 0], d[:, 1]).sum())
 
 
 def random_valid_node(fails, ks, rng, max_k: int, max_fails: int = 3) -> int:

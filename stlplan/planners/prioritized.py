@@ -135,7 +135,7 @@ class Team:
 
     def plan(self, r: int, cons, seed: int, warm: LowLevelPlan | None = None,
              call_time: float | None = None, wait: bool = True, counter: str = "low_level",
-             low: LowLevelPlanner | None = None, length_bound: float | None = None) -> LowLevelPlan:
+             low: LowLevelPlanner | None = None) -> LowLevelPlan:
         """Plan robot ``r`` under ``cons`` (MovingFootprints) plus its spec constraints.
 
         ``warm``: its current plan, which the low-level planner may reuse;
@@ -146,10 +146,9 @@ class Team:
         with extra avoidance constraints that may fail; ``"shorten"``: the
         shortening pass; neither counts as a low-level failure); ``low``: a
         planner to use for this call instead of the team's (``wait`` is then
-        the caller's business); ``length_bound``: only a plan shorter than
-        this is of use (:class:`~stlplan.constraints.ConstraintSet`)."""
+        the caller's business)."""
         sc = self.scenario
-        cs = ConstraintSet(list(self.spec.avoid[r]) + list(cons), list(self.spec.reach[r]), length_bound)
+        cs = ConstraintSet(list(self.spec.avoid[r]) + list(cons), list(self.spec.reach[r]))
         budget = self.call_time if call_time is None else min(call_time, self.call_time)
         if low is None:
             low = self.low if wait else self.no_wait()
@@ -372,11 +371,8 @@ def shorten(team: Team, plans: list, *, budget: float, excess: float, seed: int,
     kept frees room for the others, so a second round finds more; a round
     that keeps nothing ends the pass); the pass stops after ``budget``
     seconds (each call gets at most a fifth of it) or at the deadline.
-    Each call asks for a plan shorter than the robot's current one
-    (``ConstraintSet.length_bound``: cBOT cuts the branches that cannot end
-    shorter and gives up when its tree dies on the bound, instead of
-    returning a longer plan after its full budget). The calls use ``low``
-    (default: the team's low level, without waiting replans). Counted as ``shorten_calls`` / ``shorten_failures``, with
+    The calls use ``low`` (default: the team's low level, without waiting
+    replans). Counted as ``shorten_calls`` / ``shorten_failures``, with
     ``shortened`` (plans replaced) and ``shorten_gain`` (metres saved).
 
     Why: in a crowd a robot planned around conflicts (the constraint tree's
@@ -411,7 +407,7 @@ def shorten(team: Team, plans: list, *, budget: float, excess: float, seed: int,
             others = {q: plans[q] for q in range(len(plans)) if q != r}
             cons = [trajectory_constraint(sc, q, p) for q, p in others.items()] + rule_constraints(team, r, others)
             lp = team.plan(r, cons, derive_seed(seed, 0x5407 + rnd, r), call_time=min(left, budget / 5.0),
-                           counter="shorten", low=low, length_bound=float(length[r]))
+                           counter="shorten", low=low)
             if not lp or lp.path_length() >= length[r] - 1e-6:
                 continue
             trial = list(plans)
