@@ -1,0 +1,143 @@
+"""Space-time leads: the compiled bit-set kernels against plain numpy on boolean grids, on real calls.
+
+Solves a 50-robot cross-hall with STL-KCBS (no shortening pass), records the
+inputs of the leads built in cBOT calls under at least 30 moving constraints
+(the crowded calls that dominate the search), then builds every recorded
+lead again twice: with ``SpaceTimeLead.build`` (stlplan._lead_kernel) and
+with the numpy version of the same sweeps and walks (tests/lead_reference.py,
+the library's first implementation), each from empty caches, in the calls'
+order (so later leads of a constraint set reuse its grid, as in the
+planner). Checks that both give the same leads and prints ms per lead.
+
+Usage: ``python bench/bench_leads.py [--env cross-hall] [--n 50] [--seed 0] [--max 400]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tests"))
+
+import lead_reference as ref  # noqa: E402
+
+from stlplan import guide  # noqa: E402
+from stlplan.envs import make_env  # noqa: E402
+from stlplan.gp import single_threaded_blas  # noqa: E402
+from stlplan.planners import make_planner, warm_up  # noqa: E402
+
+
+def reference_build(sc, robot, cons, p0, t0, *, field, need, v_max, margin=0.0, h=0.2, tau=0.25, hold=0.0,
+                    horizon=None, shape="early", slack=0.0, retreat=math.inf, retreat_wait=10.0):
+    """``SpaceTimeLead.build`` with the numpy sweeps and walks (same grid, same steps); returns (t, xy) or None."""
+    horizon = sc.horizon if horizon is None else horizon
+    grid = guide._LayerGrid.of(sc, robot, cons, need, v_max, margin, h, tau, horizon, field)
+    t_park = grid.park_from(t0)
+    if not math.isfinite(t_park) or t_park > horizon:
+        return None
+    start, goal = grid.cell(p0), grid.cell(robot.goal_xy)
+    m0 = int(math.ceil(t0 / tau - 1e-9))
+    if grid.M <= m0:
+        return None
+    extra = int(round(slack / tau)) if shape == "short" else 0
+    cache = grid.__dict__.setdefault("_ref_blocked", {})  # the numpy version cached blocked layers too
+
+    def blocked(m):
+        if not grid.items:
+            return None
+        if m not in cache:
+            cache[m] = ref.blocked_of(grid.free.shape, grid.ilo, grid.ihi, grid.jlo, grid.jhi, grid.act, m)
+        return cache[m]
+
+    def sweep(M, allow):
+        for hh in ((hold, 0.0) if hold > 0.0 else (0.0,)):
+            m_hold = m0 + int(math.floor(hh / tau + 1e-9))
+            layers = ref.sweep(grid.free, blocked, start, goal, m0, M, m_hold, tau, t_park, allow, extra)
+            if layers is not None:
+                return layers
+        return None
+
+    layers = sweep(grid.M, None)
+    if layers is None:
+        return None
+    allow = None
+    if math.isfinite(retreat):
+        allow = grid.__dict__.get("_ref_allow")
+        if allow is None:
+            F = np.where(np.isfinite(grid.F), grid.F, 1e9)
+            nx, ny = F.shape
+            allow = {}
+            for di, dj in ref.STEPS:
+                if di or dj:
+                    M = np.zeros((nx, ny), bool)
+                    src, dst = ref.shift(di, dj, nx, ny)
+                    M[src] = F[dst] <= F[src] + retreat
+                    allow[di, dj] = M
+            grid._ref_allow = allow
+        kept = sweep(min(grid.M, m0 + len(layers) - 1 + int(math.ceil(retreat_wait / tau))), allow)
+        if kept is not None:
+            layers = kept
+        else:
+            allow = None
+    path = ref.shortest_walk(layers, start, goal, allow) if shape == "short" else \
+        ref.walk_back(layers, goal, grid.F, h, allow)
+    xy = np.column_stack([grid.gx[path[:, 0]], grid.gy[path[:, 1]]])
+    xy[0] = np.asarray(p0, float)
+    xy[-1] = robot.goal_xy
+    return np.r_[t0, tau * np.arange(m0 + 1, m0 + len(layers))], xy
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--env", default="cross-hall")
+    ap.add_argument("--n", type=int, default=50)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--min-constraints", type=int, default=30)
+    ap.add_argument("--max", type=int, default=400)
+    a = ap.parse_args(argv)
+    warm_up()
+    sc = make_env(a.env, a.n, a.seed)
+    calls = []
+    build = guide.SpaceTimeLead.build.__func__
+
+    def recording(cls, scenario, robot, cons, p0, t0, **kw):
+        if len(cons.items) >= a.min_constraints and len(calls) < a.max:
+            calls.append((robot, cons, np.array(p0, float), t0, kw))
+        return build(cls, scenario, robot, cons, p0, t0, **kw)
+
+    guide.SpaceTimeLead.build = classmethod(recording)
+    with single_threaded_blas():
+        make_planner("stlcbot", shorten_time=0.0).solve(sc, seed=a.seed, time_limit=60.0)
+    guide.SpaceTimeLead.build = classmethod(build)
+    sets = {id(c[1]): c[1] for c in calls}
+
+    def clear():
+        for cs in sets.values():
+            cs.__dict__.pop("_lead_grids", None)
+
+    clear()
+    t = time.perf_counter()
+    new = [guide.SpaceTimeLead.build(sc, r, cs, p0, t0, **kw) for r, cs, p0, t0, kw in calls]
+    t_new = time.perf_counter() - t
+    clear()
+    t = time.perf_counter()
+    old = [reference_build(sc, r, cs, p0, t0, **kw) for r, cs, p0, t0, kw in calls]
+    t_old = time.perf_counter() - t
+    same = sum((x is None and y is None) or (x is not None and y is not None and np.array_equal(x.t, y[0])
+                                              and np.array_equal(x.xy, y[1])) for x, y in zip(new, old))
+    n = len(calls)
+    print(f"{n} leads of {len(sets)} constraint sets ({a.env}, {a.n} robots, seed {a.seed}; "
+          f">= {a.min_constraints} constraints), identical: {same}/{n}, no lead: {sum(x is None for x in new)}")
+    print("| version | ms per lead | ratio |\n|---|---:|---:|")
+    print(f"| numpy, boolean grids | {1e3 * t_old / n:.2f} | 1.0x |")
+    print(f"| compiled, bit sets | {1e3 * t_new / n:.2f} | {t_old / t_new:.1f}x |")
+    return 0 if same == n else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
