@@ -15,7 +15,6 @@ Usage: ``python bench/bench_leads.py [--env cross-hall] [--n 50] [--seed 0] [--m
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import sys
 import time
@@ -30,66 +29,6 @@ from stlplan import guide  # noqa: E402
 from stlplan.envs import make_env  # noqa: E402
 from stlplan.gp import single_threaded_blas  # noqa: E402
 from stlplan.planners import make_planner, warm_up  # noqa: E402
-
-
-def reference_build(sc, robot, cons, p0, t0, *, field, need, v_max, margin=0.0, h=0.2, tau=0.25, hold=0.0,
-                    horizon=None, shape="early", slack=0.0, retreat=math.inf, retreat_wait=10.0):
-    """``SpaceTimeLead.build`` with the numpy sweeps and walks (same grid, same steps); returns (t, xy) or None."""
-    horizon = sc.horizon if horizon is None else horizon
-    grid = guide._LayerGrid.of(sc, robot, cons, need, v_max, margin, h, tau, horizon, field)
-    t_park = grid.park_from(t0)
-    if not math.isfinite(t_park) or t_park > horizon:
-        return None
-    start, goal = grid.cell(p0), grid.cell(robot.goal_xy)
-    m0 = int(math.ceil(t0 / tau - 1e-9))
-    if grid.M <= m0:
-        return None
-    extra = int(round(slack / tau)) if shape == "short" else 0
-    cache = grid.__dict__.setdefault("_ref_blocked", {})  # the numpy version cached blocked layers too
-
-    def blocked(m):
-        if not grid.items:
-            return None
-        if m not in cache:
-            cache[m] = ref.blocked_of(grid.free.shape, grid.ilo, grid.ihi, grid.jlo, grid.jhi, grid.act, m)
-        return cache[m]
-
-    def sweep(M, allow):
-        for hh in ((hold, 0.0) if hold > 0.0 else (0.0,)):
-            m_hold = m0 + int(math.floor(hh / tau + 1e-9))
-            layers = ref.sweep(grid.free, blocked, start, goal, m0, M, m_hold, tau, t_park, allow, extra)
-            if layers is not None:
-                return layers
-        return None
-
-    layers = sweep(grid.M, None)
-    if layers is None:
-        return None
-    allow = None
-    if math.isfinite(retreat):
-        allow = grid.__dict__.get("_ref_allow")
-        if allow is None:
-            F = np.where(np.isfinite(grid.F), grid.F, 1e9)
-            nx, ny = F.shape
-            allow = {}
-            for di, dj in ref.STEPS:
-                if di or dj:
-                    M = np.zeros((nx, ny), bool)
-                    src, dst = ref.shift(di, dj, nx, ny)
-                    M[src] = F[dst] <= F[src] + retreat
-                    allow[di, dj] = M
-            grid._ref_allow = allow
-        kept = sweep(min(grid.M, m0 + len(layers) - 1 + int(math.ceil(retreat_wait / tau))), allow)
-        if kept is not None:
-            layers = kept
-        else:
-            allow = None
-    path = ref.shortest_walk(layers, start, goal, allow) if shape == "short" else \
-        ref.walk_back(layers, goal, grid.F, h, allow)
-    xy = np.column_stack([grid.gx[path[:, 0]], grid.gy[path[:, 1]]])
-    xy[0] = np.asarray(p0, float)
-    xy[-1] = robot.goal_xy
-    return np.r_[t0, tau * np.arange(m0 + 1, m0 + len(layers))], xy
 
 
 def main(argv=None):
@@ -126,7 +65,7 @@ def main(argv=None):
     t_new = time.perf_counter() - t
     clear()
     t = time.perf_counter()
-    old = [reference_build(sc, r, cs, p0, t0, **kw) for r, cs, p0, t0, kw in calls]
+    old = [ref.build(sc, r, cs, p0, t0, **kw) for r, cs, p0, t0, kw in calls]
     t_old = time.perf_counter() - t
     same = sum((x is None and y is None) or (x is not None and y is not None and np.array_equal(x.t, y[0])
                                               and np.array_equal(x.xy, y[1])) for x, y in zip(new, old))

@@ -2,13 +2,32 @@
 
 These are the library's first implementation (slicing on (nx, ny) boolean
 grids), kept here so that :mod:`stlplan._lead_kernel` is checked against a
-version written the obvious way. ``allow``: a dict step -> boolean grid of
-the cells the step may be taken from.
+version written the obvious way (tests/test_guide.py; bench/bench_leads.py
+times both). ``allow``: a dict step -> boolean grid of the cells the step
+may be taken from. :func:`build` is ``SpaceTimeLead.build`` on them.
 """
+
+import math
 
 import numpy as np
 
+from stlplan.guide import _LayerGrid
+
 STEPS = [(di, dj) for di in (-1, 0, 1) for dj in (-1, 0, 1)]
+
+
+def allow_of(F, retreat):
+    """Per step, the cells from which it raises the cost-to-go ``F`` by at most ``retreat``."""
+    F = np.where(np.isfinite(F), F, 1e9)
+    nx, ny = F.shape
+    allow = {}
+    for di, dj in STEPS:
+        if di or dj:
+            M = np.zeros((nx, ny), bool)
+            src, dst = shift(di, dj, nx, ny)
+            M[src] = F[dst] <= F[src] + retreat
+            allow[di, dj] = M
+    return allow
 
 
 def dilate(mask):
@@ -160,3 +179,55 @@ def walk_back(layers, goal, F, h, allow=None):
         i, j = i0 + int(a), j0 + int(b)
         path.append((i, j))
     return np.array(path[::-1])
+
+
+def build(sc, robot, cons, p0, t0, *, field, need, v_max, margin=0.0, h=0.2, tau=0.25, hold=0.0, horizon=None,
+           shape="early", slack=0.0, retreat=math.inf, retreat_wait=10.0):
+    """``SpaceTimeLead.build`` with these sweeps and walks (the same grid, the same steps): (t, xy) or None."""
+    horizon = sc.horizon if horizon is None else horizon
+    grid = _LayerGrid.of(sc, robot, cons, need, v_max, margin, h, tau, horizon, field)
+    t_park = grid.park_from(t0)
+    if not math.isfinite(t_park) or t_park > horizon:
+        return None
+    start, goal = grid.cell(p0), grid.cell(robot.goal_xy)
+    m0 = int(math.ceil(t0 / tau - 1e-9))
+    if grid.M <= m0:
+        return None
+    extra = int(round(slack / tau)) if shape == "short" else 0
+    cache = grid.__dict__.setdefault("_ref_blocked", {})  # the numpy version cached blocked layers too
+
+    def blocked(m):
+        if not grid.items:
+            return None
+        if m not in cache:
+            cache[m] = blocked_of(grid.free.shape, grid.ilo, grid.ihi, grid.jlo, grid.jhi, grid.act, m)
+        return cache[m]
+
+    def sweep_to(M, allow):
+        for hh in ((hold, 0.0) if hold > 0.0 else (0.0,)):
+            m_hold = m0 + int(math.floor(hh / tau + 1e-9))
+            layers = sweep(grid.free, blocked, start, goal, m0, M, m_hold, tau, t_park, allow, extra)
+            if layers is not None:
+                return layers
+        return None
+
+    layers = sweep_to(grid.M, None)
+    if layers is None:
+        return None
+    allow = None
+    if math.isfinite(retreat):
+        known = grid.__dict__.setdefault("_ref_allow", {})
+        if retreat not in known:
+            known[retreat] = allow_of(grid.F, retreat)
+        allow = known[retreat]
+        kept = sweep_to(min(grid.M, m0 + len(layers) - 1 + int(math.ceil(retreat_wait / tau))), allow)
+        if kept is not None:
+            layers = kept
+        else:
+            allow = None
+    path = shortest_walk(layers, start, goal, allow) if shape == "short" else \
+        walk_back(layers, goal, grid.F, h, allow)
+    xy = np.column_stack([grid.gx[path[:, 0]], grid.gy[path[:, 1]]])
+    xy[0] = np.asarray(p0, float)
+    xy[-1] = robot.goal_xy
+    return np.r_[t0, tau * np.arange(m0 + 1, m0 + len(layers))], xy

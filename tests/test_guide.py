@@ -233,15 +233,8 @@ def test_pack_round_trip(ny):
 
 
 def _allow_of(F, retreat):
-    nx, ny = F.shape
-    A = {}
-    for di, dj in lead_reference.STEPS:
-        if di or dj:
-            M = np.zeros((nx, ny), bool)
-            src, dst = lead_reference.shift(di, dj, nx, ny)
-            M[src] = F[dst] <= F[src] + retreat
-            A[di, dj] = M
-    P = np.ones((9, nx, ny), bool)
+    A = lead_reference.allow_of(F, retreat)
+    P = np.ones((9,) + F.shape, bool)
     for (di, dj), M in A.items():
         P[3 * (di + 1) + dj + 1] = M
     return A, pack(P)
@@ -296,4 +289,31 @@ def test_lead_kernels_match_the_numpy_reference(seed):
             K.walk_back(layers[:n], n, goal[0], goal[1], F, 0.2, none if allow_pk is None else allow_pk,
                         restricted, back)
             assert np.array_equal(back, lead_reference.walk_back(ref, goal, F, 0.2, allow_ref))
+    assert found > 0
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_whole_leads_match_the_numpy_reference(seed):
+    """SpaceTimeLead.build equals the numpy build (tests/lead_reference.py) on random crowds, every shape."""
+    rng = np.random.default_rng(100 + seed)
+    sc = _pocket_corridor() if seed == 0 else _scenario(obstacles=[{"type": "box", "center": [5, 5], "size": [1, 3]}])
+    r = sc.robots[0]
+    items = []
+    for k in range(int(rng.integers(3, 9))):
+        t = np.sort(rng.uniform(0, 20, 4))
+        xy = rng.uniform(0.5, 9.5, (4, 2))
+        xy[0, 0] = rng.uniform(3.5, 9.5)  # not waiting on the start from t = 0
+        items.append(MovingFootprint(f"o{k}", t, xy, "box", 0.2, 0.0, float(t[-1]), 0.1))  # gone after
+    cons = ConstraintSet(items + ([_oncoming()] if seed == 0 else [_crosser()]))
+    field = CostToGo.for_robot(sc, r)
+    found = 0
+    for kw in ({}, {"shape": "short"}, {"shape": "short", "slack": 2.0}, {"retreat": 0.05},
+               {"shape": "short", "retreat": 0.05, "hold": 1.5}, {"hold": 3.0}):
+        for t0 in (0.0, 2.5):
+            lead = SpaceTimeLead.build(sc, r, cons, r.start_xy, t0, field=field, need=0.1, v_max=1.0, **kw)
+            want = lead_reference.build(sc, r, cons, r.start_xy, t0, field=field, need=0.1, v_max=1.0, **kw)
+            assert (lead is None) == (want is None)
+            if lead is not None:
+                found += 1
+                assert np.array_equal(lead.t, want[0]) and np.array_equal(lead.xy, want[1])
     assert found > 0
