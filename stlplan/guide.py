@@ -43,11 +43,11 @@ half-turn takes 4.5 s, and it has no reverse gear):
   (whose sweep comes first and bounds it), else the unrestricted one:
   backing into a pocket is sometimes the only way.
 
-In calls of a 50-robot cross-hall (30-48 constraints) a short,
-non-retreating lead (two sweeps and the walk) costs 2.8 ms on average,
-against 17.7 ms with numpy slicing on boolean grids, the same leads
-(bench/RESULTS.md, section 9); cBOT uses it in crowded calls only
-(``CBOTParams.crowd``).
+In the crowded calls of a 50-robot cross-hall (30-48 constraints) a
+short, non-retreating lead (two sweeps and the walk) costs 2.2 ms on
+average, against 11.6 ms with numpy slicing on boolean grids, the same
+leads (``bench/bench_leads.py``, bench/RESULTS.md section 9); cBOT uses
+it in crowded calls only (``CBOTParams.crowd``).
 
 The lead is optimistic (it ignores the unicycle's turning and acceleration
 limits and checks only at layer instants), so it is a *cost*, never a
