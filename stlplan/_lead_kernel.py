@@ -41,11 +41,6 @@ def unpack(P: np.ndarray, ny: int) -> np.ndarray:
 
 
 @numba.njit(cache=True, nogil=True)
-def _bit(P, i, j):  # pragma: no cover - compiled
-    return (P[i, j >> 6] >> np.uint64(j & 63)) & ONE
-
-
-@numba.njit(cache=True, nogil=True)
 def _bit3(P, k, i, j):  # pragma: no cover - compiled
     return (P[k, i, j >> 6] >> np.uint64(j & 63)) & ONE
 
@@ -154,12 +149,12 @@ def sweep(free, A, use_allow, blocked, have, ilo, ihi, jlo, jhi, act, items,
             break
         n += 1
         if arrive < 0:
-            if _bit(out, gi, gj) and m * tau >= t_park - 1e-9:
+            if _bit3(layers, n - 1, gi, gj) and m * tau >= t_park - 1e-9:
                 arrive = m
                 if extra <= 0:
                     break
                 last = min(M, m + extra)
-        elif _bit(out, gi, gj):
+        elif _bit3(layers, n - 1, gi, gj):
             arrive = m
         if last >= 0 and m >= last:
             break
@@ -178,7 +173,7 @@ def shortest_walk(layers, n, ny, si, sj, gi, gj, A, use_allow, path):  # pragma:
     box = np.empty((n, 4), np.int64)  # i0, i1, j0, j1 (exclusive ends)
     box[n - 1, 0], box[n - 1, 1], box[n - 1, 2], box[n - 1, 3] = gi, gi + 1, gj, gj + 1
     for k in range(n - 2, -1, -1):
-        _grow(T[k + 1], T, False, T[k], box[k + 1, 0], box[k + 1, 1] - 1)
+        _grow(T[k + 1], T, False, T[k], box[k + 1, 0], box[k + 1, 1] - 1)  # T: unread (no allow)
         i0, i1, wlo, whi = nx, -1, W, -1
         for i in range(max(0, box[k + 1, 0] - 1), min(nx, box[k + 1, 1] + 1)):
             rowany = ZERO

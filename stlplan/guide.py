@@ -130,16 +130,10 @@ class SpaceTimeLead:
         """
         if shape not in ("early", "short"):
             raise ValueError(f"shape must be 'early' or 'short', got {shape!r}")
-        horizon = scenario.horizon if horizon is None else horizon
-        grid = _LayerGrid.of(scenario, robot, cons, need, v_max, margin, h, tau, horizon, field)
-        t_park = grid.park_from(t0)
-        if not math.isfinite(t_park) or t_park > horizon:
+        setup = _setup(scenario, robot, cons, p0, t0, field, need, v_max, margin, h, tau, horizon, shape, slack)
+        if setup is None:
             return None
-        start, goal = grid.cell(p0), grid.cell(robot.goal_xy)
-        m0 = int(math.ceil(t0 / tau - 1e-9))
-        if grid.M <= m0:
-            return None
-        extra = int(round(slack / tau)) if shape == "short" else 0
+        grid, start, goal, m0, t_park, extra = setup
 
         def sweep(M, allow):  # holding may be what made it impossible: then leave at once
             for hh in ((hold, 0.0) if hold > 0.0 else (0.0,)):
@@ -162,11 +156,24 @@ class SpaceTimeLead:
             path = _shortest_walk(layers, start, goal, allow, ny=len(grid.gy))
         else:
             path = grid.walk_back(layers, goal, allow)
-        xy = np.column_stack([grid.gx[path[:, 0]], grid.gy[path[:, 1]]])
-        xy[0] = np.asarray(p0, float)
-        xy[-1] = robot.goal_xy
-        t = np.r_[t0, tau * np.arange(m0 + 1, m0 + len(layers))]
+        t, xy = grid.points(path, p0, t0, m0)
         return cls(t, xy, float(t[-1]))
+
+
+def _setup(scenario, robot, cons, p0, t0, field, need, v_max, margin, h, tau, horizon, shape, slack):
+    """The grid of a lead (cached on ``cons``), its start and goal cells, first layer, park time and extra
+    layers of slack: ``(grid, start, goal, m0, t_park, extra)``, or None when no lead can exist (the goal
+    spot never stays free within the horizon, or ``t0`` is past it)."""
+    horizon = scenario.horizon if horizon is None else horizon
+    grid = _LayerGrid.of(scenario, robot, cons, need, v_max, margin, h, tau, horizon, field)
+    t_park = grid.park_from(t0)
+    if not math.isfinite(t_park) or t_park > horizon:
+        return None
+    m0 = int(math.ceil(t0 / tau - 1e-9))
+    if grid.M <= m0:
+        return None
+    extra = int(round(slack / tau)) if shape == "short" else 0
+    return grid, grid.cell(p0), grid.cell(robot.goal_xy), m0, t_park, extra
 
 
 _STEPS = [(di, dj) for di in (-1, 0, 1) for dj in (-1, 0, 1)]  # step s = 3 (di + 1) + (dj + 1); 4: stay
@@ -301,6 +308,14 @@ class _LayerGrid:
                     A[s][src] = F[dst] <= F[src] + retreat
             A = cache[retreat] = _kernel().pack(A)
         return A
+
+    def points(self, path: np.ndarray, p0, t0: float, m0: int):
+        """(t, xy) of a walk ``path`` (cells, one per layer from m0): cell centres at the layer times, the
+        exact start ``p0`` at ``t0`` and the robot's exact goal at the end."""
+        xy = np.column_stack([self.gx[path[:, 0]], self.gy[path[:, 1]]])
+        xy[0] = np.asarray(p0, float)
+        xy[-1] = self.robot.goal_xy
+        return np.r_[t0, self.tau * np.arange(m0 + 1, m0 + len(path))], xy
 
     def cell(self, p):
         nx, ny = self.free.shape

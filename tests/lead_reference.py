@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from stlplan.guide import _LayerGrid
+from stlplan.guide import _setup
 
 STEPS = [(di, dj) for di in (-1, 0, 1) for dj in (-1, 0, 1)]
 
@@ -183,17 +183,12 @@ def walk_back(layers, goal, F, h, allow=None):
 
 def build(sc, robot, cons, p0, t0, *, field, need, v_max, margin=0.0, h=0.2, tau=0.25, hold=0.0, horizon=None,
            shape="early", slack=0.0, retreat=math.inf, retreat_wait=10.0):
-    """``SpaceTimeLead.build`` with these sweeps and walks (the same grid, the same steps): (t, xy) or None."""
-    horizon = sc.horizon if horizon is None else horizon
-    grid = _LayerGrid.of(sc, robot, cons, need, v_max, margin, h, tau, horizon, field)
-    t_park = grid.park_from(t0)
-    if not math.isfinite(t_park) or t_park > horizon:
+    """``SpaceTimeLead.build`` with these sweeps and walks (its grid, set-up and points, the same steps):
+    (t, xy) or None."""
+    setup = _setup(sc, robot, cons, p0, t0, field, need, v_max, margin, h, tau, horizon, shape, slack)
+    if setup is None:
         return None
-    start, goal = grid.cell(p0), grid.cell(robot.goal_xy)
-    m0 = int(math.ceil(t0 / tau - 1e-9))
-    if grid.M <= m0:
-        return None
-    extra = int(round(slack / tau)) if shape == "short" else 0
+    grid, start, goal, m0, t_park, extra = setup
     cache = grid.__dict__.setdefault("_ref_blocked", {})  # the numpy version cached blocked layers too
 
     def blocked(m):
@@ -227,7 +222,4 @@ def build(sc, robot, cons, p0, t0, *, field, need, v_max, margin=0.0, h=0.2, tau
             allow = None
     path = shortest_walk(layers, start, goal, allow) if shape == "short" else \
         walk_back(layers, goal, grid.F, h, allow)
-    xy = np.column_stack([grid.gx[path[:, 0]], grid.gy[path[:, 1]]])
-    xy[0] = np.asarray(p0, float)
-    xy[-1] = robot.goal_xy
-    return np.r_[t0, tau * np.arange(m0 + 1, m0 + len(layers))], xy
+    return grid.points(path, p0, t0, m0)
