@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import _clearance_kernel as _ck
 from .geometry import pair_clearance
 from .stl.formula import Always, Predicate, Signal
 
@@ -100,7 +101,7 @@ class ConstraintSet:
     def _stack(self, dt: float, kmax: int):
         """Every constraint sampled at the times k * dt, k = 0..kmax, grouped by footprint.
 
-        Returns a list of (shape, size, margins (K,), Q (K, kmax+1, 2), active (K, kmax+1)).
+        Returns a list of (shape, size, margins (K,), Q (K, kmax+1, 2), active (K, kmax+1)), contiguous.
         Cached: a constraint set is built once per low-level call and queried thousands of times.
         """
         cache = self.__dict__.setdefault("_stack_cache", {})
@@ -116,7 +117,8 @@ class ConstraintSet:
         for (shp, sz), cs in groups.items():
             Q = np.stack([c.position(tg) for c in cs])
             act = np.stack([(tg >= c.t_s - 1e-9) & (tg <= c.t_e + 1e-9) for c in cs])
-            out.append((shp, sz, np.array([c.margin for c in cs])[:, None], Q, act))
+            out.append((shp, sz, np.array([c.margin for c in cs], dtype=float), np.ascontiguousarray(Q, dtype=float),
+                        np.ascontiguousarray(act)))
         cache[dt] = (kmax, out)
         return out
 
@@ -136,10 +138,13 @@ class ConstraintSet:
             if np.all(np.abs(k * dt - t) < 1e-7) and k[0] >= 0:
                 k = k.astype(np.intp)
                 out = np.full(P.shape[:2], np.inf)
+                Pc = np.ascontiguousarray(P)
                 for shp, sz, margin, Q, act in self._stack(dt, int(k[-1])):
-                    cl = pair_clearance(P[:, None], Q[None, :, k], shape, size, shp, sz) - margin[None]
-                    cl = np.where(act[None, :, k], cl, np.inf)
-                    out = np.minimum(out, cl.min(axis=1))
+                    # compiled (the numpy form: min over c of pair_clearance(P, Q[c, k]) - margin[c] where
+                    # act[c, k], which the tests compare it with)
+                    code = _ck.pair_code(shape, shp)
+                    s_i, s_j = (sz, size) if code == _ck.BOX_DISC and shape != "box" else (size, sz)
+                    _ck.grid_clearance(Pc, k, Q, act, margin, code, float(s_i), float(s_j), out)
                 return out
         out = np.full(P.shape[:2], np.inf)
         for c in self.items:

@@ -93,16 +93,20 @@ def _make_numba_rollout():
         B = cmd.shape[0]
         out = np.empty((B, steps + 1, 5))
         h2 = 0.5 * h
+        one = S0.shape[0] == 1  # one start state for every command
         for b in range(B):
-            x, y, th, v, w = S0[b, 0], S0[b, 1], S0[b, 2], S0[b, 3], S0[b, 4]
+            r = 0 if one else b
+            x, y, th, v, w = S0[r, 0], S0[r, 1], S0[r, 2], S0[r, 3], S0[r, 4]
+            cv = min(max(cmd[b, 0], vmin), vmax)
+            cw = min(max(cmd[b, 1], -wmax), wmax)
             out[b, 0, 0] = x
             out[b, 0, 1] = y
             out[b, 0, 2] = th
             out[b, 0, 3] = v
             out[b, 0, 4] = w
             for k in range(steps):
-                a = min(max((cmd[b, 0] - v) / h, -amax), amax)
-                al = min(max((cmd[b, 1] - w) / h, -almax), almax)
+                a = min(max((cv - v) / h, -amax), amax)
+                al = min(max((cw - w) / h, -almax), almax)
                 v2 = v + h2 * a
                 w2 = w + h2 * al
                 v4 = v + h * a
@@ -147,17 +151,21 @@ def rollout_commands(S0: np.ndarray, cmd: np.ndarray, steps: int, h: float, lim:
     (B, steps + 1, 5) states, the first being ``S0``.
     """
     global _NUMBA_ROLLOUT, _NUMBA_TRIED
-    cmd = np.asarray(cmd, float).reshape(-1, 2)
+    cmd = np.ascontiguousarray(cmd, dtype=float).reshape(-1, 2)
     B = len(cmd)
-    S = np.broadcast_to(np.asarray(S0, float).reshape(-1, STATE_DIM), (B, STATE_DIM)).copy()
-    cmd = np.stack([np.clip(cmd[:, 0], lim.v_min, lim.v_max), np.clip(cmd[:, 1], -lim.omega_max, lim.omega_max)], 1)
+    S = np.ascontiguousarray(S0, dtype=float).reshape(-1, STATE_DIM)
+    if len(S) not in (1, B):
+        raise ValueError(f"S0 must hold one state or one per command ({B}), got {len(S)}")
     if backend != "numpy":
         if not _NUMBA_TRIED:
             _NUMBA_TRIED = True
             _NUMBA_ROLLOUT = _make_numba_rollout()
         if _NUMBA_ROLLOUT is not None:
+            # the kernel clips the commands to the velocity limits and broadcasts one start state itself
             return _NUMBA_ROLLOUT(S, cmd, int(steps), float(h), float(lim.v_min), float(lim.v_max),
                                   float(lim.omega_max), float(lim.a_max), float(lim.alpha_max))
+    S = np.broadcast_to(S, (B, STATE_DIM)).copy()
+    cmd = np.stack([np.clip(cmd[:, 0], lim.v_min, lim.v_max), np.clip(cmd[:, 1], -lim.omega_max, lim.omega_max)], 1)
     return _rollout_numpy(S, cmd, steps, h, lim)
 
 

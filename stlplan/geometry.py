@@ -14,9 +14,11 @@ All functions take many positions at once, ``P`` shaped (N, 2), and return (N,).
 
 from __future__ import annotations
 
+import math
 
 import numpy as np
 
+from . import _clearance_kernel as _ck
 from .scenario import BoxObstacle, CircleObstacle, PolygonObstacle, Scenario
 
 __all__ = [
@@ -132,8 +134,8 @@ class World:
         boxes = [o for o in scenario.obstacles if isinstance(o, BoxObstacle)]
         circles = [o for o in scenario.obstacles if isinstance(o, CircleObstacle)]
         polys = [o for o in scenario.obstacles if isinstance(o, PolygonObstacle)]
-        self.box_lo = np.array([b.lo for b in boxes]).reshape(-1, 2)
-        self.box_hi = np.array([b.hi for b in boxes]).reshape(-1, 2)
+        self.box_lo = np.ascontiguousarray(np.array([b.lo for b in boxes], dtype=float).reshape(-1, 2))
+        self.box_hi = np.ascontiguousarray(np.array([b.hi for b in boxes], dtype=float).reshape(-1, 2))
         self.circ_c = np.array([c.center for c in circles], dtype=float).reshape(-1, 2)
         self.circ_r = np.array([c.radius for c in circles], dtype=float)
         self.polys = polys
@@ -195,23 +197,28 @@ class World:
             m = keep(self.circ_c - self.circ_r[:, None], self.circ_c + self.circ_r[:, None])
             cols.append(circle_signed_dist(P, self.circ_c[m], self.circ_r[m], norm))
         if self.polys:
-            import shapely
-
-            m = keep(self.poly_lo, self.poly_hi)
-            ks = np.arange(len(self.polys))[m]
-            if len(ks):
-                sel = np.isin(self.poly_owner, ks)
-                d = segments_signed_dist(P, self.poly_a[sel], self.poly_b[sel], norm)
-                owner = self.poly_owner[sel]
-                per = np.full((len(P), len(ks)), np.inf)
-                for c, k in enumerate(ks):
-                    dk = d[:, owner == k].min(axis=1)
-                    inside = shapely.contains_xy(self._shp[k], P[:, 0], P[:, 1])
-                    per[:, c] = np.where(inside, -dk, dk)
+            per = self._polygon_distances(P, norm, keep(self.poly_lo, self.poly_hi))
+            if per.shape[1]:
                 cols.append(per)
         if not cols:
             return np.empty((len(P), 0))
         return np.concatenate(cols, axis=1)
+
+    def _polygon_distances(self, P, norm: str, m) -> np.ndarray:
+        """Signed distances of points P (N, 2) to the polygons selected by ``m`` -> (N, selected)."""
+        import shapely
+
+        ks = np.arange(len(self.polys))[m]
+        per = np.full((len(P), len(ks)), np.inf)
+        if len(ks):
+            sel = np.isin(self.poly_owner, ks)
+            d = segments_signed_dist(P, self.poly_a[sel], self.poly_b[sel], norm)
+            owner = self.poly_owner[sel]
+            for c, k in enumerate(ks):
+                dk = d[:, owner == k].min(axis=1)
+                inside = shapely.contains_xy(self._shp[k], P[:, 0], P[:, 1])
+                per[:, c] = np.where(inside, -dk, dk)
+        return per
 
     def static_clearance(self, P, shape: str, size: float, *, cap: float | None = None) -> np.ndarray:
         """Footprint clearance to the nearest static obstacle: (N,).
@@ -266,7 +273,19 @@ class World:
         ``step`` as in :meth:`dynamic_clearance` (the obstacles' own motion
         between samples).
         """
-        c = np.minimum(self.bounds_clearance(P, shape, size), self.static_clearance(P, shape, size, cap=cap))
+        # boxes, discs and the bounds in one compiled loop (the same formulas as bounds_clearance and
+        # static_clearance, which stay the reference); polygons through shapely/numpy
+        P = np.ascontiguousarray(P, dtype=float).reshape(-1, 2)
+        c = _ck.static_clearance(P, self.box_lo, self.box_hi, self.circ_c, self.circ_r, shape == "box", float(size),
+                                 self.bounds, math.inf if cap is None else float(cap))
+        if self.polys and len(P):
+            m = slice(None)
+            if cap is not None:  # polygons farther than the cap cannot lower a capped value
+                plo, phi = P.min(axis=0) - (cap + size), P.max(axis=0) + (cap + size)
+                m = np.all((self.poly_hi >= plo) & (self.poly_lo <= phi), axis=1)
+            D = self._polygon_distances(P, "inf" if shape == "box" else "2", m)
+            if D.shape[1]:
+                c = np.minimum(c, D.min(axis=1) - size)
         if t is not None and self.dynamic:
             c = np.minimum(c, self.dynamic_clearance(P, t, shape, size, step))
         return c if cap is None else np.minimum(c, cap)

@@ -47,6 +47,7 @@ from scipy.linalg import lapack
 from scipy.optimize import minimize
 from scipy.special import ndtr
 
+from stlplan import _gp_kernel as _gpk
 from stlplan.errors import SolverError
 
 __all__ = [
@@ -743,6 +744,21 @@ def fit_many(
             thetas = np.broadcast_to(thetas, (q, thetas.size))
         if thetas.shape != (q, d + 2):
             raise ValueError(f"thetas must have shape ({q}, {d + 2}) or ({d + 2},), got {thetas.shape}")
+    if (optimize is None and thetas is not None and normalize_y and not share_hyperparameters
+            and not include_noise):
+        # fixed hyperparameters (nine in ten of cBOT's windows): the compiled fit-and-predict, the
+        # same formulas as GaussianProcess.fit/predict (tests compare them); the reference path
+        # below when a covariance needs jitter
+        if not np.isfinite(Y).all():
+            raise ValueError("Y contains NaN or infinite values")
+        for th in thetas:
+            _check_theta(th, d, "thetas")
+        mean = np.empty((Xs.shape[0], q))
+        std = np.empty((Xs.shape[0], q))
+        th = np.ascontiguousarray(thetas, dtype=float)
+        if _gpk.fit_predict(np.ascontiguousarray(X), np.ascontiguousarray(Y), np.ascontiguousarray(Xs), th,
+                            _CONSTANT_STD, mean, std):
+            return mean, std, th.copy()
     kw = dict(optimize=optimize, max_iter=max_iter, optimize_noise=optimize_noise, bounds=bounds, grid=grid)
     if share_hyperparameters:
         gp = GaussianProcess(normalize_y=normalize_y)

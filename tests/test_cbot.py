@@ -120,6 +120,14 @@ def test_rollouts_numba_match_numpy():
     a = rollout_commands(S0, cmd, 15, 0.1, Unicycle())
     b = rollout_commands(S0, cmd, 15, 0.1, Unicycle(), backend="numpy")
     assert np.max(np.abs(a - b)) < 1e-12
+    # commands beyond the velocity limits (clipped) and one start state per command
+    cmd = rng.uniform([-1, -3], [3, 3], (50, 2))
+    S = np.column_stack([rng.uniform(-1, 1, (50, 3)), rng.uniform(0, 1, 50), rng.uniform(-0.5, 0.5, 50)])
+    a = rollout_commands(S, cmd, 15, 0.1, Unicycle())
+    b = rollout_commands(S, cmd, 15, 0.1, Unicycle(), backend="numpy")
+    assert np.max(np.abs(a - b)) < 1e-12 and np.ptp(a[:, 0, 0]) > 1.0
+    with pytest.raises(ValueError, match="S0"):
+        rollout_commands(S[:2], cmd, 3, 0.1, Unicycle())
 
 
 def test_steer_to_rests_in_tolerance_within_limits():
@@ -311,7 +319,9 @@ def test_warm_up_compiles_the_kernels_even_from_a_cold_cache(tmp_path):  # and t
             "warm_up()\n"
             "assert D._NUMBA_ROLLOUT is not None and C._DIJKSTRA not in (None, False)\n"
             "from stlplan import _lead_kernel as K\n"
-            "assert all(f.signatures for f in (K.sweep, K.shortest_walk, K.walk_back))\n")
+            "assert all(f.signatures for f in (K.sweep, K.shortest_walk, K.walk_back))\n"
+            "from stlplan import _clearance_kernel as CK, _gp_kernel as GK\n"
+            "assert CK.grid_clearance.signatures and CK.static_clearance.signatures and GK.fit_predict.signatures\n")
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr

@@ -406,3 +406,21 @@ def test_dynamic_clearance_step_margin_is_local_in_time():
     assert np.allclose(plain - padded, [0.0, 0.5 * 0.1 * 2.0, 0.0])
     # a sample within one step of the motion counts it
     assert w.dynamic_clearance(P[:1], [4.95], "box", 0.2, step=0.1)[0] < w.dynamic_clearance(P[:1], [4.95], "box", 0.2)[0]
+
+
+@pytest.mark.parametrize("shape", ["box", "disc"])
+@pytest.mark.parametrize("kinds", [("box",), ("circle",), ("box", "circle", "polygon"), ()])
+@pytest.mark.parametrize("cap", [None, 0.7])
+def test_world_clearance_compiled_equals_numpy_reference(shape, kinds, cap):
+    """World.clearance (the planners' query: boxes, discs and bounds in a compiled loop) equals the
+    numpy formulas of bounds_clearance and static_clearance, inside and outside obstacles and bounds."""
+    rng = np.random.default_rng(len(kinds) * 7 + (shape == "box") + (cap is None) * 3)
+    obs = [_random_obstacle(rng, kinds[i % len(kinds)]) for i in range(9)] if kinds else []
+    w = World(_scenario(obs))
+    P = rng.uniform(-1.0, 11.0, (400, 2))
+    got = w.clearance(P, shape, 0.3, cap=cap)
+    ref = np.minimum(w.bounds_clearance(P, shape, 0.3), w.static_clearance(P, shape, 0.3))
+    if cap is not None:
+        ref = np.minimum(ref, cap)
+    assert np.allclose(got, ref, rtol=0, atol=1e-12)
+    assert (got < 0).any() and (got > 0).any()

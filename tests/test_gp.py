@@ -298,6 +298,49 @@ def test_fit_many():
         fit_many(X, Y, Xs, np.zeros((2, 4)))
 
 
+@pytest.mark.parametrize("seed,n,d,q,ls,s,noise,normalize_y", PROBLEMS)
+def test_fit_many_fixed_hyperparameters_compiled_equals_reference(seed, n, d, q, ls, s, noise, normalize_y):
+    """fit_many at fixed hyperparameters (the compiled fit-and-predict) equals one GaussianProcess
+    per column and, through it, scikit-learn; a constant column is only centred."""
+    X, Y, Xs = make_problem(seed, n, d, q=q or 2)
+    Y = np.column_stack([Y, np.full(n, 2.5)])  # a constant constraint column (all far)
+    rng = np.random.default_rng(seed)
+    thetas = np.array([np.log(np.r_[np.array(ls) * rng.uniform(0.5, 2.0, d), s * rng.uniform(0.5, 2.0), noise])
+                       for _ in range(Y.shape[1])])
+    mean, std, out = fit_many(X, Y, Xs, thetas, optimize=None)
+    np.testing.assert_array_equal(out, thetas)
+    for j in range(Y.shape[1]):
+        gp = GaussianProcess().fit(X, Y[:, j], warm_start=thetas[j])
+        m, sd = gp.predict(Xs)
+        np.testing.assert_allclose(mean[:, j], m, rtol=1e-10, atol=1e-10)
+        np.testing.assert_allclose(std[:, j], sd, rtol=1e-9, atol=1e-10)
+    sk = sk_gpr(SEARDKernel.from_theta(thetas[0]), True, False).fit(X, Y[:, 0])
+    m, sd = sk.predict(Xs, return_std=True)
+    np.testing.assert_allclose(mean[:, 0], m, **TOL)
+    np.testing.assert_allclose(std[:, 0], sd, **TOL)
+    np.testing.assert_allclose(mean[:, -1], 2.5, atol=1e-12)
+
+
+def test_fit_many_fixed_hyperparameters_falls_back_to_jitter():
+    """Duplicate points without noise: the compiled path declines and the reference adds jitter."""
+    X, Y, Xs = make_problem(41, 10, 2, q=2)
+    X = np.vstack([X, X[:3]])
+    Y = np.vstack([Y, Y[:3]])
+    thetas = np.tile(np.log([0.5, 0.5, 1.0, 1e-300]), (2, 1))
+    thetas[:, 3] = -np.inf
+    mean, std, _ = fit_many(X, Y, Xs, thetas, optimize=None)
+    for j in range(2):
+        gp = GaussianProcess().fit(X, Y[:, j], warm_start=thetas[j])
+        assert gp.jitter_ > 0.0
+        m, sd = gp.predict(Xs)
+        np.testing.assert_allclose(mean[:, j], m, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(std[:, j], sd, rtol=1e-12, atol=1e-12)
+    with pytest.raises(ValueError, match="thetas"):
+        fit_many(X, Y, Xs, np.tile([0.0, np.nan, 0.0, 0.0], (2, 1)), optimize=None)
+    with pytest.raises(ValueError, match="infinite"):
+        fit_many(X, np.where(Y > 0, np.inf, Y), Xs, thetas, optimize=None)
+
+
 # --------------------------------------------------------------------------
 # ill-conditioning
 # --------------------------------------------------------------------------

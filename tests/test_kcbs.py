@@ -214,7 +214,9 @@ def test_parked_owner_constraint_runs_forever():
 # --------------------------------------------------------------------------- time limit, determinism
 @pytest.mark.parametrize("name", MULTI)
 def test_time_limit_is_honoured(name):
-    sc = _forest12()
+    from stlplan.envs import make_env
+
+    sc = make_env("cross-hall", 50, seed=0)  # every planner needs well over 0.3 s
     make_planner(name).solve(_cross(), seed=0, time_limit=2.0)  # imports and caches out of the way
     t0 = time.perf_counter()
     res = make_planner(name).solve(sc, seed=0, time_limit=0.3)

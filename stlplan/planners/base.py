@@ -289,8 +289,8 @@ class LowLevelPlanner(Planner):
 
 
 def warm_up() -> float:
-    """Compile and import what the planners use on first call (numba's RK4 rollouts, scipy's
-    Sobol sets, the GP's LAPACK wrappers) with a tiny plan, so that timed solves measure
+    """Compile and import what the planners use on first call (numba's RK4 rollouts, clearance,
+    lead and GP kernels, scipy's Sobol sets, the GP's LAPACK wrappers) with a tiny plan, so that timed solves measure
     planning, not one-time start-up. Returns the seconds it took."""
     t0 = time.perf_counter()
     from ..costtogo import grid_distances
@@ -316,6 +316,15 @@ def warm_up() -> float:
     for shape in ("early", "short"):
         SpaceTimeLead.build(sc, r, cons, r.start_xy, 0.0, field=CostToGo.for_robot(sc, r), need=0.1, v_max=1.0,
                             shape=shape, retreat=0.05)
+    # the rollout checks' clearance kernels and the GP's fixed-hyperparameter fit (stlplan._clearance_kernel,
+    # stlplan._gp_kernel), which the tiny plan below need not reach
+    from ..geometry import World
+    from ..gp import fit_many
+
+    cons.clearance_grid(np.zeros((1, 3, 2)), 0.1 * np.arange(3), "box", 0.2, dt=0.1)
+    World(sc).clearance(np.zeros((2, 2)), "box", 0.2, cap=1.0)
+    Z = np.array([[0.0, 0.0], [0.5, -0.5], [-0.5, 0.5]])
+    fit_many(Z, np.column_stack([Z[:, 0], Z[:, 1]]), Z, np.zeros((2, 4)), optimize=None)
     make_planner("cbot").plan(sc.robots[0], sc, seed=0, deadline=2.0)
     return time.perf_counter() - t0
 
