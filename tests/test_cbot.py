@@ -325,3 +325,28 @@ def test_warm_up_compiles_the_kernels_even_from_a_cold_cache(tmp_path):  # and t
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
+
+
+@pytest.mark.parametrize("obstacles", [[], [{"type": "box", "center": [5, 5], "size": [2, 3]},
+                                            {"type": "circle", "center": [2.5, 7], "radius": 0.8}]])
+@pytest.mark.parametrize("with_lead", [False, True])
+def test_window_objective_compiled_equals_numpy(obstacles, with_lead):
+    """The compiled objective of window samples equals its numpy form (cost-to-go of the braking
+    point by the grid field or the straight distance, heading, length, smoothness, lead)."""
+    from stlplan.guide import SpaceTimeLead
+    from stlplan.planners.cbot import CBOTParams, _Problem
+
+    sc = _scenario(obstacles=obstacles)
+    pb = _Problem(sc.robots[0], sc, ConstraintSet(), CBOTParams())
+    assert pb.field.euclidean == (not obstacles)
+    rng = np.random.default_rng(len(obstacles) + with_lead)
+    if with_lead:
+        pb.lead = SpaceTimeLead(np.array([0.0, 5.0, 9.0]), np.array([[1.0, 1.0], [4.0, 2.0], [8.0, 8.5]]), 9.0)
+    for _ in range(20):
+        S0 = np.r_[rng.uniform(0.5, 9.5, 2), rng.uniform(-np.pi, np.pi), rng.uniform(0, 1), rng.uniform(-0.5, 0.5)]
+        X = rollout_commands(S0, rng.uniform([-0.2, -1], [1.2, 1], (12, 2)), 30, sc.dt, sc.robots[0].dynamics)
+        Z = rng.uniform(-1, 1, (12, 2))
+        t_end = rng.uniform(0, 12)
+        a = pb.window_objective(X, Z, t_end)
+        b = pb.window_objective_reference(X, Z, t_end)
+        assert np.allclose(a, b, rtol=1e-12, atol=1e-12)

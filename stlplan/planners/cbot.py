@@ -48,6 +48,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import _cbot_kernel as _cbk
 from ..constraints import ConstraintSet
 from ..costtogo import CostToGo
 from ..dynamics import rollout_commands, steer_to, unicycle_stand_in
@@ -63,6 +64,9 @@ __all__ = ["CBOTParams", "CBOTPlanner"]
 
 CROWD = {"lead_shape": "short", "lead_retreat": 0.05, "lead_weight": 4.0, "lookahead_time": 3.0,
          "restart_time": 1.5}
+
+
+_NO_FIELD = np.zeros((2, 2))  # the kernel's grid argument where the cost-to-go is the straight distance
 
 
 @dataclass(frozen=True)
@@ -327,6 +331,30 @@ class _Problem:
         dxy = np.diff(X[..., :2], axis=1)
         L = np.sum(np.hypot(dxy[..., 0], dxy[..., 1]), axis=1) + end[:, 3] ** 2 / (2.0 * self.lim.a_max)
         return D + P.length_weight * L + P.heading_weight * mis * np.minimum(D / 0.5, 1.0)
+
+    def window_objective(self, X: np.ndarray, Z: np.ndarray, t_end: float) -> np.ndarray:
+        """J of window samples: :meth:`objective`, the smoothness of their window coordinates Z (B, 2)
+        and, with a lead, the distance of their end to the lead's point at ``t_end``; compiled
+        (:mod:`stlplan._cbot_kernel`; the numpy form is :meth:`window_objective_reference`)."""
+        P, f = self.P, self.field
+        lw, g = (P.lead_weight, self.lead.at(t_end)) if self.lead is not None else (0.0, (0.0, 0.0))
+        F = f.field if not f.euclidean else _NO_FIELD
+        x0, y0, h, nx, ny = (0.0, 0.0, 1.0, 1, 1) if f.euclidean else (f.x0, f.y0, f.h, f.nx, f.ny)
+        return _cbk.window_objective(np.ascontiguousarray(X), np.ascontiguousarray(Z, dtype=float), F,
+                                     float(x0), float(y0), float(h), int(nx), int(ny), bool(f.euclidean),
+                                     float(f.goal[0]), float(f.goal[1]), float(self.lim.a_max), float(P.length_weight),
+                                     float(P.heading_weight), float(P.smooth_weight), float(lw),
+                                     float(g[0]), float(g[1]))
+
+    def window_objective_reference(self, X: np.ndarray, Z: np.ndarray, t_end: float) -> np.ndarray:
+        """:meth:`window_objective` in numpy."""
+        P = self.P
+        end = X[:, -1]
+        J = self.objective(X) + P.smooth_weight * np.sum(Z * Z, axis=1)
+        if self.lead is not None:
+            g = self.lead.at(t_end)
+            J = J + P.lead_weight * np.hypot(end[:, 0] - g[0], end[:, 1] - g[1])
+        return J
 
     def stop_point(self, S: np.ndarray) -> np.ndarray:
         """Where a robot in states S (...,5) comes to rest braking at a_max along its heading."""
@@ -741,11 +769,7 @@ class CBOTPlanner(LowLevelPlanner):
     def _evaluate(pb: _Problem, X: np.ndarray, tk: np.ndarray, Z: np.ndarray):
         """Objective (B,) and constraint margins (B, K) of rollouts X (B, S, 5)."""
         P = pb.P
-        end = X[:, -1]
-        J = pb.objective(X) + P.smooth_weight * np.sum(Z * Z, axis=1)
-        if pb.lead is not None:
-            g = pb.lead.at(tk[-1])
-            J = J + P.lead_weight * np.hypot(end[:, 0] - g[0], end[:, 1] - g[1])
+        J = pb.window_objective(X, Z, tk[-1])
         cs = np.min(pb.static_clear(X[:, 1:], tk[1:]), axis=1)
         C = [pb.obs_need - cs]
         cc = pb.con_clear(X[:, 1:], tk[1:])
