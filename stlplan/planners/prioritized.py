@@ -465,10 +465,11 @@ class ShortenParams:
         conflict-free by the planner's own detection); ``shorten_time = 0``
         turns it off. Smaller teams are left as found: their paths are within
         2-10 % of the lower bound already (bench/RESULTS.md) and their
-        runtimes are what counts. Defaults 15 s and 2 rounds: on the 50-robot
-        cross-hall, 10 seeds side by side, 26.0 s and 1.188 x the lower bound
-        (median) against 20.8 s and 1.204 with 10 s and one round
-        (bench/RESULTS.md, section 9).
+        runtimes are what counts. Defaults 20 s, 4 rounds, robots over 1.15x:
+        with cBOT's compiled inner loop, on the 50-robot cross-hall, 10 seeds
+        side by side, 25.1 s and 1.145 x the lower bound (median) against
+        17.2 s and 1.183 with 15 s, 2 rounds over 1.2x (bench/RESULTS.md,
+        section 10).
     shorten_low_level : dict or None
         Low-level parameters of the pass's calls, over ``low_level_params``
         (checked like them). None: :data:`SHORTEN_LOW_LEVEL` where the low
@@ -477,9 +478,9 @@ class ShortenParams:
     """
 
     shorten_team: int = 20
-    shorten_time: float = 15.0
-    shorten_excess: float = 0.2
-    shorten_rounds: int = 2
+    shorten_time: float = 20.0
+    shorten_excess: float = 0.15
+    shorten_rounds: int = 4
     shorten_low_level: dict | None = None
 
     def __post_init__(self):
