@@ -106,6 +106,35 @@ def _sqdist(AT, BT):
     return r
 
 
+def _normalize(Y2):
+    """Column means, standard deviations (1 where a column is constant) and the normalized
+    outputs of Y2 (n, q)."""
+    mean = Y2.mean(axis=0)
+    Yn = Y2 - mean
+    std = np.sqrt(np.einsum("ij,ij->j", Yn, Yn) / Yn.shape[0])
+    std[std <= _CONSTANT_STD * np.maximum(1.0, np.abs(mean))] = 1.0
+    Yn /= std
+    return mean, std, Yn
+
+
+def _check_bounds(bounds, d):
+    """``bounds`` (default :func:`default_bounds`) as a checked (d + 2, 2) array."""
+    if bounds is None:
+        return default_bounds(d)
+    bounds = np.array(bounds, dtype=float)
+    if bounds.shape != (d + 2, 2):
+        raise ValueError(f"bounds must have shape ({d + 2}, 2), got {bounds.shape}")
+    if np.isnan(bounds).any() or not (bounds[:, 0] <= bounds[:, 1]).all():
+        raise ValueError("bounds must satisfy low <= high in every row")
+    return bounds
+
+
+def _check_max_iter(max_iter):
+    if not (isinstance(max_iter, (int, np.integer)) and max_iter >= 1):
+        raise ValueError(f"max_iter must be a positive integer, got {max_iter!r}")
+    return int(max_iter)
+
+
 def _cholesky(K):
     """Lower Cholesky factor of ``K`` with jitter escalation.
 
@@ -366,11 +395,7 @@ class GaussianProcess:
         self._y_1d = Y.ndim == 1
         Y2 = Y.reshape(Y.shape[0], -1)
         if self.normalize_y:
-            mean = Y2.mean(axis=0)
-            Yn = Y2 - mean
-            std = np.sqrt(np.einsum("ij,ij->j", Yn, Yn) / Yn.shape[0])
-            std[std <= _CONSTANT_STD * np.maximum(1.0, np.abs(mean))] = 1.0
-            Yn /= std
+            mean, std, Yn = _normalize(Y2)
         else:
             mean = np.zeros(Y2.shape[1])
             std = np.ones(Y2.shape[1])
@@ -469,10 +494,17 @@ class GaussianProcess:
         Y : array_like, shape (n,) or (n, q)
             Training outputs; ``q`` columns share one Cholesky factorization
             and one set of hyperparameters.
-        optimize : {None, "lbfgs", "grid"}, default None
+        optimize : {None, "lbfgs", "bfgs", "grid"}, default None
             ``None``: use the start hyperparameters as they are.
-            ``"lbfgs"``: at most ``max_iter`` L-BFGS-B iterations on the
-            negative LML with its analytic gradient, within ``bounds``.
+            ``"lbfgs"``: at most ``max_iter`` L-BFGS-B iterations (scipy) on
+            the negative LML with its analytic gradient, within ``bounds``.
+            ``"bfgs"``: the same budget of compiled quasi-Newton iterations
+            (:func:`stlplan._gp_kernel.optimize_theta`: BFGS steps projected
+            onto the bounds, a backtracking and extrapolating line search),
+            about 10x cheaper on cBOT's ~10-point windows and as good there
+            (bench/RESULTS.md, section 10); L-BFGS-B, whose first step
+            explores further, is the more robust choice for large or badly
+            scaled problems.
             ``"grid"``: evaluate the LML (batched) for every lengthscale in
             ``grid`` and keep the best; signal and noise variance stay at
             their start values.  In both cases the start point is among the
@@ -500,8 +532,8 @@ class GaussianProcess:
             The fitted hyperparameters are ``self.theta_`` (pass back as
             ``warm_start``) and ``self.kernel_``.
         """
-        if optimize not in (None, "lbfgs", "grid"):
-            raise ValueError(f"optimize must be None, 'lbfgs' or 'grid', got {optimize!r}")
+        if optimize not in (None, "lbfgs", "bfgs", "grid"):
+            raise ValueError(f"optimize must be None, 'lbfgs', 'bfgs' or 'grid', got {optimize!r}")
         self._fitted = False  # a refit that fails leaves the model unfitted, not stale
         self._set_data(X, Y)
         d = self._d
@@ -519,21 +551,28 @@ class GaussianProcess:
         if optimize is None:
             self._finish(theta0, self._core(theta0, grad=False))
             return self
-        if bounds is None:
-            bounds = default_bounds(d)
-        else:
-            bounds = np.array(bounds, dtype=float)
-            if bounds.shape != (d + 2, 2):
-                raise ValueError(f"bounds must have shape ({d + 2}, 2), got {bounds.shape}")
-            if np.isnan(bounds).any() or not (bounds[:, 0] <= bounds[:, 1]).all():
-                raise ValueError("bounds must satisfy low <= high in every row")
-        if optimize == "lbfgs":
-            if not (isinstance(max_iter, (int, np.integer)) and max_iter >= 1):
-                raise ValueError(f"max_iter must be a positive integer, got {max_iter!r}")
-            self._fit_lbfgs(theta0, bounds, int(max_iter), bool(optimize_noise))
+        bounds = _check_bounds(bounds, d)
+        if optimize in ("lbfgs", "bfgs"):
+            fit = self._fit_lbfgs if optimize == "lbfgs" else self._fit_bfgs
+            fit(theta0, bounds, _check_max_iter(max_iter), bool(optimize_noise))
         else:
             self._fit_grid(theta0, bounds, grid)
         return self
+
+    def _fit_bfgs(self, theta0, bounds, max_iter, optimize_noise):
+        """Compiled quasi-Newton steps (:func:`stlplan._gp_kernel.optimize_theta`); scipy's
+        L-BFGS-B (:meth:`_fit_lbfgs`) when the start's covariance needs jitter."""
+        d = self._d
+        nfree = d + 2 if optimize_noise else d + 1
+        out = np.empty(d + 2)
+        evals, ok = _gpk.optimize_theta(np.ascontiguousarray(self.X_train_), np.ascontiguousarray(self._Yn),
+                                        np.array(theta0, dtype=float), np.ascontiguousarray(bounds[:, 0]),
+                                        np.ascontiguousarray(bounds[:, 1]), nfree, max_iter, 3 * max_iter + 2, out)
+        if not ok:
+            self._fit_lbfgs(theta0, bounds, max_iter, optimize_noise)
+            return
+        self.n_evals_ = int(evals)
+        self._finish(out, self._core(out, grad=False))
 
     def _fit_lbfgs(self, theta0, bounds, max_iter, optimize_noise):
         d = self._d
@@ -744,21 +783,40 @@ def fit_many(
             thetas = np.broadcast_to(thetas, (q, thetas.size))
         if thetas.shape != (q, d + 2):
             raise ValueError(f"thetas must have shape ({q}, {d + 2}) or ({d + 2},), got {thetas.shape}")
-    if (optimize is None and thetas is not None and normalize_y and not share_hyperparameters
-            and not include_noise):
-        # fixed hyperparameters (nine in ten of cBOT's windows): the compiled fit-and-predict, the
-        # same formulas as GaussianProcess.fit/predict (tests compare them); the reference path
-        # below when a covariance needs jitter
+    if optimize in (None, "bfgs") and normalize_y and not share_hyperparameters and not include_noise:
+        # one GP per output, compiled (stlplan._gp_kernel): the hyperparameter steps of
+        # GaussianProcess.fit(optimize="bfgs"), then the fit-and-predict at the hyperparameters, the
+        # same formulas as GaussianProcess.fit/predict (tests compare them); the reference path below
+        # when a covariance needs jitter
         if not np.isfinite(Y).all():
             raise ValueError("Y contains NaN or infinite values")
-        for th in thetas:
-            _check_theta(th, d, "thetas")
-        mean = np.empty((Xs.shape[0], q))
-        std = np.empty((Xs.shape[0], q))
-        th = np.ascontiguousarray(thetas, dtype=float)
-        if _gpk.fit_predict(np.ascontiguousarray(X), np.ascontiguousarray(Y), np.ascontiguousarray(Xs), th,
-                            _CONSTANT_STD, mean, std):
-            return mean, std, th.copy()
+        if thetas is None:
+            th = np.tile(np.log(np.r_[np.full(d, _DEFAULT_LENGTHSCALE), _DEFAULT_SIGNAL_VAR, _DEFAULT_NOISE_VAR]),
+                         (q, 1))
+        else:
+            for row in thetas:
+                _check_theta(row, d, "thetas")
+            th = np.array(thetas, dtype=float)
+        y_mean, y_std, Yn = _normalize(Y)
+        Xc, Yn = np.ascontiguousarray(X), np.ascontiguousarray(Yn)
+        ok = True
+        if optimize == "bfgs":
+            b = _check_bounds(bounds, d)
+            it = _check_max_iter(max_iter)
+            lo, hi = np.ascontiguousarray(b[:, 0]), np.ascontiguousarray(b[:, 1])
+            nfree = d + 2 if optimize_noise else d + 1
+            out = np.empty(d + 2)
+            for j in range(q):
+                _, ok = _gpk.optimize_theta(Xc, np.ascontiguousarray(Yn[:, j:j + 1]), th[j].copy(), lo, hi, nfree, it,
+                                            3 * it + 2, out)
+                if not ok:
+                    break
+                th[j] = out
+        if ok:
+            mean = np.empty((Xs.shape[0], q))
+            std = np.empty((Xs.shape[0], q))
+            if _gpk.fit_predict(Xc, Yn, y_mean, y_std, np.ascontiguousarray(Xs), th, mean, std):
+                return mean, std, th
     kw = dict(optimize=optimize, max_iter=max_iter, optimize_noise=optimize_noise, bounds=bounds, grid=grid)
     if share_hyperparameters:
         gp = GaussianProcess(normalize_y=normalize_y)

@@ -321,7 +321,8 @@ def test_warm_up_compiles_the_kernels_even_from_a_cold_cache(tmp_path):  # and t
             "from stlplan import _lead_kernel as K\n"
             "assert all(f.signatures for f in (K.sweep, K.shortest_walk, K.walk_back))\n"
             "from stlplan import _clearance_kernel as CK, _gp_kernel as GK\n"
-            "assert CK.grid_clearance.signatures and CK.static_clearance.signatures and GK.fit_predict.signatures\n")
+            "assert CK.grid_clearance.signatures and CK.static_clearance.signatures and GK.fit_predict.signatures\n"
+            "assert GK.optimize_theta.signatures and GK.lml_grad.signatures\n")
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr

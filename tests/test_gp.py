@@ -1,6 +1,7 @@
 """Tests of stlplan.gp: GP regression (against scikit-learn), LML and its
 gradient, hyperparameter fitting, acquisition functions, BLAS-thread limit."""
 
+import math
 import subprocess
 import sys
 import warnings
@@ -341,10 +342,78 @@ def test_fit_many_fixed_hyperparameters_falls_back_to_jitter():
         fit_many(X, np.where(Y > 0, np.inf, Y), Xs, thetas, optimize=None)
 
 
+@pytest.mark.parametrize("seed,n,d,q,ls,s,noise,normalize_y", PROBLEMS)
+def test_compiled_lml_and_gradient_equal_reference(seed, n, d, q, ls, s, noise, normalize_y):
+    from stlplan import _gp_kernel
+
+    X, Y, _ = make_problem(seed, n, d, q=q)
+    gp = GaussianProcess(SEARDKernel(ls, s, noise), normalize_y=normalize_y).fit(X, Y)
+    for theta in (gp.theta_, gp.theta_ + 0.3, gp.theta_ - 0.2):
+        lml, grad, *_ = gp._core(theta, grad=True)
+        g = np.empty(d + 2)
+        assert _gp_kernel.lml_grad(np.ascontiguousarray(X), np.ascontiguousarray(gp._Yn), theta, g) == pytest.approx(
+            lml, rel=1e-10, abs=1e-9)
+        np.testing.assert_allclose(g, grad, rtol=1e-8, atol=1e-8)
+
+
+@pytest.mark.parametrize("seed,n,d,q,ls,s,noise,normalize_y", PROBLEMS)
+def test_bfgs_converges_to_the_lbfgsb_optimum(seed, n, d, q, ls, s, noise, normalize_y):
+    """Run long, the compiled quasi-Newton steps reach scipy's L-BFGS-B optimum; run short, they
+    never lower the LML, stay in the bounds and within the evaluation budget."""
+    X, Y, _ = make_problem(seed, n, d, q=q)
+    k = SEARDKernel(ls, s, noise)
+    a = GaussianProcess(k, normalize_y=normalize_y).fit(X, Y, optimize="bfgs", max_iter=60, optimize_noise=True)
+    b = GaussianProcess(k, normalize_y=normalize_y).fit(X, Y, optimize="lbfgs", max_iter=60, optimize_noise=True)
+    assert a.log_marginal_likelihood_value_ == pytest.approx(b.log_marginal_likelihood_value_, abs=1e-3)
+    start = GaussianProcess(k, normalize_y=normalize_y).fit(X, Y).log_marginal_likelihood_value_
+    bounds = default_bounds(d)
+    for it in (1, 2, 3):
+        c = GaussianProcess(k, normalize_y=normalize_y).fit(X, Y, optimize="bfgs", max_iter=it)
+        assert c.log_marginal_likelihood_value_ >= start - 1e-12
+        assert c.n_evals_ <= 3 * it + 2
+        assert np.all(c.theta_[:d + 1] >= bounds[:d + 1, 0]) and np.all(c.theta_[:d + 1] <= bounds[:d + 1, 1])
+        assert c.theta_[d + 1] == pytest.approx(math.log(noise))  # held: optimize_noise=False
+
+
+def test_bfgs_as_good_as_lbfgsb_on_cbot_windows():
+    """cBOT's use: 3 steps from a warm start on windows of 6-11 points, noise held: the LML gained
+    is at least L-BFGS-B's on the whole (here 5.97 against 5.68 on average; 5.56 without the line
+    search's extrapolation; 7.38 against 7.27 over 300 such windows)."""
+    rng = np.random.default_rng(1)
+    gains = []
+    for trial in range(60):
+        n = int(rng.integers(6, 12))
+        X = rng.uniform(-1, 1, (n, 2))
+        y = [np.sum((X - rng.uniform(-1, 1, 2)) ** 2, 1) + 0.3 * X[:, 0],
+             np.maximum(0, 0.5 - np.abs(X[:, 1] - 0.2)) + 0.01 * rng.normal(size=n),
+             np.sin(3 * X[:, 0]) * np.cos(2 * X[:, 1])][trial % 3]
+        th0 = np.log([0.6, 0.6, 1.0, 1e-4])
+        l0 = GaussianProcess().fit(X, y, warm_start=th0).log_marginal_likelihood_value_
+        lb, ll = (GaussianProcess().fit(X, y, warm_start=th0, optimize=o, max_iter=3).log_marginal_likelihood_value_
+                  for o in ("bfgs", "lbfgs"))
+        gains.append((lb - l0, ll - l0))
+    g = np.array(gains)
+    assert (g[:, 0] >= -1e-12).all()
+    assert g[:, 0].mean() >= g[:, 1].mean()
+
+
+def test_fit_many_bfgs_equals_one_gaussian_process_per_output():
+    X, Y, Xs = make_problem(34, 11, 2, q=3)
+    th = np.tile(np.log([0.6, 0.6, 1.0, 1e-4]), (3, 1))
+    mean, std, out = fit_many(X, Y, Xs, th, optimize="bfgs", max_iter=3)
+    assert not np.array_equal(out, th)
+    for j in range(3):
+        gp = GaussianProcess().fit(X, Y[:, j], warm_start=th[j], optimize="bfgs", max_iter=3)
+        np.testing.assert_allclose(out[j], gp.theta_, rtol=1e-12, atol=1e-12)
+        m, sd = gp.predict(Xs)
+        np.testing.assert_allclose(mean[:, j], m, rtol=1e-10, atol=1e-10)
+        np.testing.assert_allclose(std[:, j], sd, rtol=1e-9, atol=1e-10)
+
+
 # --------------------------------------------------------------------------
 # ill-conditioning
 # --------------------------------------------------------------------------
-@pytest.mark.parametrize("optimize", [None, "lbfgs", "grid"])
+@pytest.mark.parametrize("optimize", [None, "lbfgs", "bfgs", "grid"])
 def test_duplicate_points_zero_noise_uses_jitter(optimize):
     X, Y, Xs = make_problem(40, 10, 2)
     X = np.vstack([X, X[:4]])
@@ -377,7 +446,7 @@ def test_indefinite_matrix_raises_solver_error():
         (np.zeros((3, 2)), np.zeros((3, 1, 1)), {}, r"\(n,\) or \(n, q\)"),
         (np.full((3, 2), np.nan), np.zeros(3), {}, "NaN"),
         (np.zeros((3, 2)), [0.0, np.inf, 1.0], {}, "NaN or infinite"),
-        (np.eye(3, 2), np.zeros(3), dict(optimize="bfgs"), "optimize"),
+        (np.eye(3, 2), np.zeros(3), dict(optimize="newton"), "optimize"),
         (np.eye(3, 2), np.zeros(3), dict(warm_start=[0.0, 0.0]), "warm_start"),
         (np.eye(3, 2), np.zeros(3), dict(warm_start=[0.0, np.nan, 0.0, 0.0]), "finite"),
         (np.eye(3, 2), np.zeros(3), dict(optimize="lbfgs", max_iter=0), "max_iter"),

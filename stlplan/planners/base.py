@@ -324,7 +324,8 @@ def warm_up() -> float:
     cons.clearance_grid(np.zeros((1, 3, 2)), 0.1 * np.arange(3), "box", 0.2, dt=0.1)
     World(sc).clearance(np.zeros((2, 2)), "box", 0.2, cap=1.0)
     Z = np.array([[0.0, 0.0], [0.5, -0.5], [-0.5, 0.5]])
-    fit_many(Z, np.column_stack([Z[:, 0], Z[:, 1]]), Z, np.zeros((2, 4)), optimize=None)
+    for opt in (None, "bfgs"):
+        fit_many(Z, np.column_stack([Z[:, 0], Z[:, 1]]), Z, np.zeros((2, 4)), optimize=opt)
     make_planner("cbot").plan(sc.robots[0], sc, seed=0, deadline=2.0)
     return time.perf_counter() - t0
 

@@ -18,7 +18,8 @@ The tree is rooted at the start state; each iteration works at one node:
    obstacles) and clearance to the time-indexed constraints (other robots).
 3. **GP models** of J and of every c_k (squared-exponential ARD kernel),
    hyperparameters by marginal likelihood: warm-started from the previous
-   window and refined by a few L-BFGS steps every ``hyper_every`` windows;
+   window and refined by a few quasi-Newton (compiled BFGS) steps every
+   ``hyper_every`` windows;
    the outputs share one kernel so that one Cholesky serves all of them.
 4. **CEI** (eqs. 11-13) on a dense candidate set in the window (``n_candidates``
    Sobol points plus the samples); the best control (or, with probability
@@ -89,7 +90,8 @@ class CBOTParams:
         Start hyperparameters of the SE-ARD kernel (normalized window units).
     hyper_every, hyper_iters : int
         Hyperparameters by marginal likelihood: on the first window and then
-        every ``hyper_every`` windows, ``hyper_iters`` L-BFGS steps
+        every ``hyper_every`` windows, ``hyper_iters`` quasi-Newton steps
+        (``fit_many(optimize="bfgs")``)
         warm-started from the previous fit (in between the previous
         hyperparameters are reused).
     shared_kernel : bool
@@ -705,9 +707,9 @@ class CBOTPlanner(LowLevelPlanner):
             J, C = self._evaluate(pb, X, tk, Z)
             # 2. GP models (one for J, one per constraint) and CEI on the dense set
             Y = np.column_stack([J, C])
-            # hyperparameters: a few warm-started L-BFGS steps on the marginal likelihood on the first
+            # hyperparameters: a few warm-started BFGS steps on the marginal likelihood on the first
             # window and every hyper_every windows after it
-            opt = "lbfgs" if (P.hyper_every > 0 and it % P.hyper_every == 1) else None
+            opt = "bfgs" if (P.hyper_every > 0 and it % P.hyper_every == 1) else None
             cmd_all = np.vstack([cmd, window(Ucand)])
             Zall = 2.0 * (cmd_all - lo) / span - 1.0
             # one GP per model (J and each c_k), or with shared_kernel one Cholesky for all

@@ -178,7 +178,7 @@ def _search(sc, members, robots, pbs, P, rng, seed, deadline, max_nodes):
             cand = _disc_points(P.n_candidates, nf, seed + 1, rng.random(2 * nf))
             Zall = np.concatenate([Zf, cand.reshape(len(cand), -1)], axis=0)
             Y = np.column_stack([J, C])
-            opt = "lbfgs" if (P.hyper_every > 0 and it % P.hyper_every == 1) else None
+            opt = "bfgs" if (P.hyper_every > 0 and it % P.hyper_every == 1) else None
             d = Zf.shape[1]
             th = theta.get(d)  # per window dimension (the number of free members changes)
             if th is None:
