@@ -4,7 +4,9 @@ The sizes are those of a crowded low-level call on the 50-robot cross-hall
 (seed 0; a window: 11 rollouts of 30 steps, 49 moving footprints, 3 GP
 models on 11 points predicted on 128 candidates). For each piece: the numpy
 form the tests compare the kernel with, and the kernel, in microseconds per
-query (best of 5 repeats of a loop), and whether they agree.
+query (best of 5 repeats of a loop), and whether they agree (the two
+hyperparameter optimizers reach different points; their likelihood gains
+are compared in tests/test_gp.py).
 
 Usage::
 
@@ -20,7 +22,7 @@ import numpy as np
 from stlplan.constraints import ConstraintSet
 from stlplan.dynamics import rollout_commands
 from stlplan.envs import make_env
-from stlplan.geometry import World
+from stlplan.geometry import World, pair_clearance
 from stlplan.gp import GaussianProcess, fit_many, single_threaded_blas
 from stlplan.planners import warm_up
 from stlplan.planners.cbot import CBOTParams, _Problem
@@ -70,25 +72,39 @@ def main():
         out = [GaussianProcess().fit(Z, Y[:, j], warm_start=th[j]).predict(Zs) for j in range(3)]
         return np.column_stack([o[0] for o in out]), np.column_stack([o[1] for o in out])
 
+    k = np.rint(tk[1:] / sc.dt).astype(np.intp)
+
+    def grid_numpy():  # the former numpy form of the grid query: one broadcast per footprint group
+        out = np.full(P.shape[:2], np.inf)
+        for shp, sz, margin, Q, act in cons._stack(sc.dt, int(k[-1])):
+            cl = pair_clearance(P[:, None], Q[None, :, k], r.shape, r.size, shp, sz) - margin[None, :, None]
+            out = np.minimum(out, np.where(act[None, :, k], cl, np.inf).min(axis=1))
+        return out
+
     rows = [
-        ("clearance to 49 moving footprints (11 x 30 samples)",
+        ("clearance to 49 moving footprints (11 x 30 samples), per constraint",
          lambda: cons.clearance_grid(P, tk[1:], r.shape, r.size),
          lambda: cons.clearance_grid(P, tk[1:], r.shape, r.size, dt=sc.dt), 300),
+        ("the same, numpy broadcast over the resampled constraints (the former code)",
+         grid_numpy, lambda: cons.clearance_grid(P, tk[1:], r.shape, r.size, dt=sc.dt), 300),
         ("clearance to the static obstacles and bounds (330 points)",
          lambda: np.minimum(np.minimum(world.bounds_clearance(Pf, r.shape, r.size),
                                        world.static_clearance(Pf, r.shape, r.size, cap=5.0)), 5.0),
          lambda: world.clearance(Pf, r.shape, r.size, cap=5.0), 1000),
         ("3 GP fits at fixed hyperparameters, 11 points, predicted on 128",
          gp_ref_out, lambda: fit_many(Z, Y, Zs, th, optimize=None)[:2], 300),
+        ("3 GP fits with 3 hyperparameter iterations (scipy L-BFGS-B / compiled BFGS)",
+         lambda: fit_many(Z, Y, Zs, th, optimize="lbfgs", max_iter=3)[:2],
+         lambda: fit_many(Z, Y, Zs, th, optimize="bfgs", max_iter=3)[:2], 100, False),
         ("objective of a window (11 rollouts)",
          lambda: pb.window_objective_reference(X, Z, 6.0), lambda: pb.window_objective(X, Z, 6.0), 2000),
     ]
     print("| piece | numpy reference (us) | compiled (us) | ratio | agree |")
     print("|---|---:|---:|---:|---|")
     with single_threaded_blas():
-        for name, ref, new, n in rows:
+        for name, ref, new, n, *same in rows:
             a, b = ref(), new()
-            agree = all(np.allclose(np.nan_to_num(x, posinf=1e9), np.nan_to_num(y, posinf=1e9), rtol=1e-9, atol=1e-9)
+            agree = "- (two optimizers)" if same == [False] else all(np.allclose(np.nan_to_num(x, posinf=1e9), np.nan_to_num(y, posinf=1e9), rtol=1e-9, atol=1e-9)
                         for x, y in zip(a if isinstance(a, tuple) else (a,), b if isinstance(b, tuple) else (b,)))
             tr, tn = per_call(ref, n), per_call(new, n)
             print(f"| {name} | {tr:.1f} | {tn:.1f} | {tr / tn:.1f}x | {agree} |", flush=True)

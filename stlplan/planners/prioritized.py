@@ -468,8 +468,9 @@ class ShortenParams:
         runtimes are what counts. Defaults 20 s, 4 rounds, robots over 1.15x:
         with cBOT's compiled inner loop, on the 50-robot cross-hall, 10 seeds
         side by side, 25.1 s and 1.145 x the lower bound (median) against
-        17.2 s and 1.183 with 15 s, 2 rounds over 1.2x (bench/RESULTS.md,
-        section 10).
+        17.2 s and 1.183 with 15 s, 2 rounds over 1.2x; with the compiled
+        hyperparameter steps too, 15.4 s and 1.121 in the grid
+        (bench/RESULTS.md, sections 10 and 2).
     shorten_low_level : dict or None
         Low-level parameters of the pass's calls, over ``low_level_params``
         (checked like them). None: :data:`SHORTEN_LOW_LEVEL` where the low
