@@ -23,6 +23,64 @@ import numpy as np
 
 
 @numba.njit(cache=True, nogil=True)
+def _covariance(X, inv, s, K):  # pragma: no cover - compiled
+    """``K[i, l] = s exp(-0.5 sum_k inv[k] (X[i, k] - X[l, k])^2)`` on and below the diagonal."""
+    n, d = X.shape
+    for i in range(n):
+        for l_ in range(i + 1):
+            r = 0.0
+            for k in range(d):
+                t = X[i, k] - X[l_, k]
+                r += inv[k] * t * t
+            K[i, l_] = s * math.exp(-0.5 * r)
+
+
+@numba.njit(cache=True, nogil=True)
+def _cholesky(K):  # pragma: no cover - compiled
+    """Lower Cholesky factor of K (its lower triangle) in place; False when K is not positive
+    definite (no jitter here: the callers fall back to the reference path, which adds it)."""
+    n = K.shape[0]
+    for c in range(n):
+        v = K[c, c]
+        for k in range(c):
+            v -= K[c, k] * K[c, k]
+        if not v > 0.0:
+            return False
+        v = math.sqrt(v)
+        K[c, c] = v
+        for i in range(c + 1, n):
+            w = K[i, c]
+            for k in range(c):
+                w -= K[i, k] * K[c, k]
+            K[i, c] = w / v
+    return True
+
+
+@numba.njit(cache=True, nogil=True)
+def _forward(L, b):  # pragma: no cover - compiled
+    """b <- L^-1 b in place; returns b . b."""
+    bb = 0.0
+    for i in range(L.shape[0]):
+        w = b[i]
+        for k in range(i):
+            w -= L[i, k] * b[k]
+        b[i] = w / L[i, i]
+        bb += b[i] * b[i]
+    return bb
+
+
+@numba.njit(cache=True, nogil=True)
+def _backward(L, b):  # pragma: no cover - compiled
+    """b <- L^-T b in place."""
+    n = L.shape[0]
+    for i in range(n - 1, -1, -1):
+        w = b[i]
+        for k in range(i + 1, n):
+            w -= L[k, i] * b[k]
+        b[i] = w / L[i, i]
+
+
+@numba.njit(cache=True, nogil=True)
 def fit_predict(X, Yn, y_mean, y_std, Xs, thetas, mean, std):  # pragma: no cover - compiled
     """Fit one GP per column of the normalized outputs Yn (n, q) on X (n, d) at
     log-hyperparameters ``thetas`` (q, d + 2) (``[log lengthscales, log signal_var, log
@@ -46,39 +104,14 @@ def fit_predict(X, Yn, y_mean, y_std, Xs, thetas, mean, std):  # pragma: no cove
             inv[k] = math.exp(-2.0 * thetas[j, k])
         s = math.exp(thetas[j, d])
         noise = math.exp(thetas[j, d + 1])
-        # covariance, then its lower Cholesky factor in place
+        # covariance and its lower Cholesky factor, in place; alpha = K^-1 y
+        _covariance(X, inv, s, K)
         for i in range(n):
-            for l_ in range(i + 1):
-                r = 0.0
-                for k in range(d):
-                    t = X[i, k] - X[l_, k]
-                    r += inv[k] * t * t
-                K[i, l_] = s * math.exp(-0.5 * r)
             K[i, i] += noise
-        for c in range(n):
-            v = K[c, c]
-            for k in range(c):
-                v -= K[c, k] * K[c, k]
-            if not v > 0.0:
-                return False
-            v = math.sqrt(v)
-            K[c, c] = v
-            for i in range(c + 1, n):
-                w = K[i, c]
-                for k in range(c):
-                    w -= K[i, k] * K[c, k]
-                K[i, c] = w / v
-        # alpha = K^-1 y: forward then backward substitution
-        for i in range(n):
-            w = a[i]
-            for k in range(i):
-                w -= K[i, k] * a[k]
-            a[i] = w / K[i, i]
-        for i in range(n - 1, -1, -1):
-            w = a[i]
-            for k in range(i + 1, n):
-                w -= K[k, i] * a[k]
-            a[i] = w / K[i, i]
+        if not _cholesky(K):
+            return False
+        _forward(K, a)
+        _backward(K, a)
         for p in range(m):
             f = 0.0
             for i in range(n):
@@ -89,16 +122,7 @@ def fit_predict(X, Yn, y_mean, y_std, Xs, thetas, mean, std):  # pragma: no cove
                 ks[i] = s * math.exp(-0.5 * r)
                 f += ks[i] * a[i]
             mean[p, j] = f * sd + mu
-            # latent variance s - |L^-1 k|^2
-            vv = 0.0
-            for i in range(n):
-                w = ks[i]
-                for k in range(i):
-                    w -= K[i, k] * ks[k]
-                w /= K[i, i]
-                ks[i] = w
-                vv += w * w
-            var = s - vv
+            var = s - _forward(K, ks)  # latent variance s - |L^-1 k|^2
             std[p, j] = math.sqrt(var) * sd if var > 0.0 else 0.0
     return True
 
@@ -116,45 +140,26 @@ def lml_grad(X, Yn, theta, grad):  # pragma: no cover - compiled
     for k in range(d):
         inv[k] = math.exp(-2.0 * theta[k])
     Kf = np.empty((n, n))
+    _covariance(X, inv, s, Kf)
     L = np.zeros((n, n))
     for i in range(n):
-        for l_ in range(i + 1):
-            r = 0.0
-            for k in range(d):
-                t = X[i, k] - X[l_, k]
-                r += inv[k] * t * t
-            Kf[i, l_] = s * math.exp(-0.5 * r)
+        for l_ in range(i):
             Kf[l_, i] = Kf[i, l_]
             L[i, l_] = Kf[i, l_]
-        L[i, i] += noise
-    for c in range(n):
-        v = L[c, c]
-        for k in range(c):
-            v -= L[c, k] * L[c, k]
-        if not v > 0.0:
-            return -math.inf
-        v = math.sqrt(v)
-        L[c, c] = v
-        for i in range(c + 1, n):
-            w = L[i, c]
-            for k in range(c):
-                w -= L[i, k] * L[c, k]
-            L[i, c] = w / v
+        L[i, i] = Kf[i, i] + noise
+    if not _cholesky(L):
+        return -math.inf
     A = np.empty((n, q))  # alpha = K^-1 Yn
+    col = np.empty(n)
     quad = 0.0
     for j in range(q):
         for i in range(n):
-            w = Yn[i, j]
-            for k in range(i):
-                w -= L[i, k] * A[k, j]
-            A[i, j] = w / L[i, i]
-        for i in range(n - 1, -1, -1):
-            w = A[i, j]
-            for k in range(i + 1, n):
-                w -= L[k, i] * A[k, j]
-            A[i, j] = w / L[i, i]
+            col[i] = Yn[i, j]
+        _forward(L, col)
+        _backward(L, col)
         for i in range(n):
-            quad += Yn[i, j] * A[i, j]
+            A[i, j] = col[i]
+            quad += Yn[i, j] * col[i]
     logdet = 0.0
     for i in range(n):
         logdet += math.log(L[i, i])
