@@ -72,6 +72,8 @@ def grid_clearance(P, k, Q, act, margin, code, s_i, s_j, out):  # pragma: no cov
                 v = _pair(P[b, s, 0] - qx, P[b, s, 1] - qy, code, s_i, s_j) - m
                 if v < out[b, s]:
                     out[b, s] = v
+                elif v != v:  # a NaN position is never clear (numpy's form propagates the NaN)
+                    out[b, s] = -math.inf
 
 
 @numba.njit(cache=True, nogil=True)
@@ -85,6 +87,9 @@ def static_clearance(P, lo, hi, C, R, inf_norm, size, bounds, cap):  # pragma: n
     out = np.empty(N)
     for n in range(N):
         x, y = P[n, 0], P[n, 1]
+        if not (math.isfinite(x) and math.isfinite(y)):  # never clear (numpy's form gives NaN)
+            out[n] = -math.inf
+            continue
         best = math.inf
         for i in range(lo.shape[0]):
             dx = max(lo[i, 0] - x, x - hi[i, 0])

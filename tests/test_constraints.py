@@ -44,3 +44,20 @@ def test_constraint_as_stl_formula_round_trips():
     f = c.to_stl("a")
     assert parse(str(f)) == f
     assert "G[1.5, 4]" in str(f) and "clear(a, b)" in str(f)
+
+
+def test_nan_positions_are_never_clear():
+    """A NaN position must fail every clearance test (numpy's form gives NaN, the compiled one -inf)."""
+    from stlplan.geometry import World
+    from stlplan.scenario import scenario_from_dict
+
+    c = MovingFootprint("o", np.array([0.0, 10.0]), np.array([[0.0, 0.0], [1.0, 0.0]]), "box", 0.2)
+    P = np.array([[[np.nan, 1.0], [5.0, 5.0]]])
+    for dt in (None, 0.1):
+        cl = ConstraintSet([c]).clearance_grid(P, np.array([0.0, 0.1]), "box", 0.2, dt=dt)
+        assert not cl[0, 0] > 0 and cl[0, 1] > 0
+    sc = scenario_from_dict({"format": "stlplan.scenario/1", "name": "t", "bounds": [0, 0, 10, 10],
+                             "obstacles": [{"type": "box", "center": [2, 2], "size": [0.4, 0.4]}],
+                             "robots": [{"name": "a", "start": [0.5, 0.5, 0], "goal": [9, 9]}]})
+    cl = World(sc).clearance(P[0], "box", 0.2, cap=5.0)
+    assert not cl[0] > 0 and cl[1] > 0
