@@ -120,6 +120,16 @@ def path_speed(t, xy) -> float:
     return float(v.max()) if len(v) else 0.0
 
 
+def _near_filter(P: np.ndarray, near: float | None):
+    """``keep(lo, hi)``: the obstacles (bounding boxes lo, hi (M, 2)) within ``near`` of the points'
+    bounding box, as a mask; all of them (a full slice) without ``near`` or points."""
+    if near is None or not len(P):
+        return lambda lo, hi: slice(None)
+    plo = P.min(axis=0) - near
+    phi = P.max(axis=0) + near
+    return lambda lo, hi: np.all((hi >= plo) & (lo <= phi), axis=1)
+
+
 class World:
     """Obstacle arrays of a scenario, packed for vectorized clearance queries.
 
@@ -180,15 +190,7 @@ class World:
         """
         P = np.asarray(P, float).reshape(-1, 2)
         norm = "inf" if shape == "box" else "2"
-        if near is not None and len(P):
-            plo = P.min(axis=0) - near
-            phi = P.max(axis=0) + near
-
-            def keep(lo, hi):
-                return np.all((hi >= plo) & (lo <= phi), axis=1)
-        else:
-            def keep(lo, hi):
-                return slice(None)
+        keep = _near_filter(P, near)
         cols = []
         if len(self.box_lo):
             m = keep(self.box_lo, self.box_hi)
@@ -279,10 +281,8 @@ class World:
         c = _ck.static_clearance(P, self.box_lo, self.box_hi, self.circ_c, self.circ_r, shape == "box", float(size),
                                  self.bounds, math.inf if cap is None else float(cap))
         if self.polys and len(P):
-            m = slice(None)
-            if cap is not None:  # polygons farther than the cap cannot lower a capped value
-                plo, phi = P.min(axis=0) - (cap + size), P.max(axis=0) + (cap + size)
-                m = np.all((self.poly_hi >= plo) & (self.poly_lo <= phi), axis=1)
+            # polygons farther than the cap cannot lower a capped value
+            m = _near_filter(P, None if cap is None else cap + size)(self.poly_lo, self.poly_hi)
             D = self._polygon_distances(P, "inf" if shape == "box" else "2", m)
             if D.shape[1]:
                 c = np.minimum(c, D.min(axis=1) - size)

@@ -129,6 +129,23 @@ def _check_bounds(bounds, d):
     return bounds
 
 
+def _default_theta(d):
+    """The start log-hyperparameters without a kernel or warm start."""
+    return np.log(np.r_[np.full(d, _DEFAULT_LENGTHSCALE), _DEFAULT_SIGNAL_VAR, _DEFAULT_NOISE_VAR])
+
+
+def _bfgs_theta(X, Yn, theta0, bounds, max_iter, optimize_noise):
+    """:func:`stlplan._gp_kernel.optimize_theta` on contiguous data with the optimizers' shared budget
+    (``3 * max_iter + 2`` evaluations, as L-BFGS-B's ``maxfun`` here): ``(theta, evaluations, ok)``;
+    ``ok`` False when the start's covariance needs jitter."""
+    d = X.shape[1]
+    out = np.empty(d + 2)
+    evals, ok = _gpk.optimize_theta(np.ascontiguousarray(X), np.ascontiguousarray(Yn), np.array(theta0, dtype=float),
+                                    np.ascontiguousarray(bounds[:, 0]), np.ascontiguousarray(bounds[:, 1]),
+                                    d + 2 if optimize_noise else d + 1, max_iter, 3 * max_iter + 2, out)
+    return out, int(evals), ok
+
+
 def _check_max_iter(max_iter):
     if not (isinstance(max_iter, (int, np.integer)) and max_iter >= 1):
         raise ValueError(f"max_iter must be a positive integer, got {max_iter!r}")
@@ -546,7 +563,7 @@ class GaussianProcess:
                 )
             theta0 = self.kernel.theta
         else:
-            theta0 = np.log(np.r_[np.full(d, _DEFAULT_LENGTHSCALE), _DEFAULT_SIGNAL_VAR, _DEFAULT_NOISE_VAR])
+            theta0 = _default_theta(d)
         self.n_evals_ = 0
         if optimize is None:
             self._finish(theta0, self._core(theta0, grad=False))
@@ -562,17 +579,12 @@ class GaussianProcess:
     def _fit_bfgs(self, theta0, bounds, max_iter, optimize_noise):
         """Compiled quasi-Newton steps (:func:`stlplan._gp_kernel.optimize_theta`); scipy's
         L-BFGS-B (:meth:`_fit_lbfgs`) when the start's covariance needs jitter."""
-        d = self._d
-        nfree = d + 2 if optimize_noise else d + 1
-        out = np.empty(d + 2)
-        evals, ok = _gpk.optimize_theta(np.ascontiguousarray(self.X_train_), np.ascontiguousarray(self._Yn),
-                                        np.array(theta0, dtype=float), np.ascontiguousarray(bounds[:, 0]),
-                                        np.ascontiguousarray(bounds[:, 1]), nfree, max_iter, 3 * max_iter + 2, out)
+        theta, evals, ok = _bfgs_theta(self.X_train_, self._Yn, theta0, bounds, max_iter, optimize_noise)
         if not ok:
             self._fit_lbfgs(theta0, bounds, max_iter, optimize_noise)
             return
-        self.n_evals_ = int(evals)
-        self._finish(out, self._core(out, grad=False))
+        self.n_evals_ = evals
+        self._finish(theta, self._core(theta, grad=False))
 
     def _fit_lbfgs(self, theta0, bounds, max_iter, optimize_noise):
         d = self._d
@@ -791,8 +803,7 @@ def fit_many(
         if not np.isfinite(Y).all():
             raise ValueError("Y contains NaN or infinite values")
         if thetas is None:
-            th = np.tile(np.log(np.r_[np.full(d, _DEFAULT_LENGTHSCALE), _DEFAULT_SIGNAL_VAR, _DEFAULT_NOISE_VAR]),
-                         (q, 1))
+            th = np.tile(_default_theta(d), (q, 1))
         else:
             for row in thetas:
                 _check_theta(row, d, "thetas")
@@ -803,15 +814,11 @@ def fit_many(
         if optimize == "bfgs":
             b = _check_bounds(bounds, d)
             it = _check_max_iter(max_iter)
-            lo, hi = np.ascontiguousarray(b[:, 0]), np.ascontiguousarray(b[:, 1])
-            nfree = d + 2 if optimize_noise else d + 1
-            out = np.empty(d + 2)
             for j in range(q):
-                _, ok = _gpk.optimize_theta(Xc, np.ascontiguousarray(Yn[:, j:j + 1]), th[j].copy(), lo, hi, nfree, it,
-                                            3 * it + 2, out)
+                theta, _, ok = _bfgs_theta(Xc, Yn[:, j:j + 1], th[j], b, it, optimize_noise)
                 if not ok:
                     break
-                th[j] = out
+                th[j] = theta
         if ok:
             mean = np.empty((Xs.shape[0], q))
             std = np.empty((Xs.shape[0], q))

@@ -299,6 +299,11 @@ class _Problem:
         # its plan's fastest speed times dt (at least ours, as before plans are known)
         self._con_need = self.step_margin + 0.5 * max(self.lim.v_max, v_cons) * self.dt + P.margin
         self.field = CostToGo.for_robot(scenario, robot, margin=P.margin, resolution=P.field_resolution)
+        f = self.field  # the compiled objective's arguments that stay fixed for the call
+        self._objective_args = ((_NO_FIELD, 0.0, 0.0, 1.0, 1, 1) if f.euclidean else
+                                (f.field, float(f.x0), float(f.y0), float(f.h), int(f.nx), int(f.ny))) + (
+            bool(f.euclidean), float(f.goal[0]), float(f.goal[1]), float(self.lim.a_max), float(P.length_weight),
+            float(P.heading_weight), float(P.smooth_weight))
         self.half = np.array([self.lim.a_max, self.lim.alpha_max]) * self.ext * self.dt * P.window_scale
         self.cap = 5.0  # clearances above this are all "far": the GPs see them clipped
         self.lead = None  # a SpaceTimeLead while a tree is grown under constraints
@@ -338,15 +343,9 @@ class _Problem:
         """J of window samples: :meth:`objective`, the smoothness of their window coordinates Z (B, 2)
         and, with a lead, the distance of their end to the lead's point at ``t_end``; compiled
         (:mod:`stlplan._cbot_kernel`; the numpy form is :meth:`window_objective_reference`)."""
-        P, f = self.P, self.field
-        lw, g = (P.lead_weight, self.lead.at(t_end)) if self.lead is not None else (0.0, (0.0, 0.0))
-        F = f.field if not f.euclidean else _NO_FIELD
-        x0, y0, h, nx, ny = (0.0, 0.0, 1.0, 1, 1) if f.euclidean else (f.x0, f.y0, f.h, f.nx, f.ny)
-        return _cbk.window_objective(np.ascontiguousarray(X), np.ascontiguousarray(Z, dtype=float), F,
-                                     float(x0), float(y0), float(h), int(nx), int(ny), bool(f.euclidean),
-                                     float(f.goal[0]), float(f.goal[1]), float(self.lim.a_max), float(P.length_weight),
-                                     float(P.heading_weight), float(P.smooth_weight), float(lw),
-                                     float(g[0]), float(g[1]))
+        lw, g = (self.P.lead_weight, self.lead.at(t_end)) if self.lead is not None else (0.0, (0.0, 0.0))
+        return _cbk.window_objective(np.ascontiguousarray(X), np.ascontiguousarray(Z, dtype=float),
+                                     *self._objective_args, float(lw), float(g[0]), float(g[1]))
 
     def window_objective_reference(self, X: np.ndarray, Z: np.ndarray, t_end: float) -> np.ndarray:
         """:meth:`window_objective` in numpy."""
