@@ -6,9 +6,15 @@ horizon, goal radius, robustness margin ``epsilon``, optional STL ``spec``).
 Every planner, the verifier, the plots and the benchmark read it.
 
 Loading validates field by field; an error names the path of the bad field,
-e.g. ``robots[2].size: must be > 0``. :func:`check_semantics` adds the checks
-that need geometry (start inside an obstacle, overlapping starts, horizon too
-short for the trip).
+e.g. ``robots[2].size: must be > 0``. A robot's ``name`` is any non-empty
+string, unique within the scenario (FORMATS.md: ``"amr-01"``, ``"uav.2"``,
+``"Turtle Bot 3"``, ``"ロボット1"``); a robot without one is called ``r{i}``,
+or the next free ``r{k}`` when another robot is explicitly called ``r{i}``.
+The ``spec`` is parsed and every signal in it checked against the built-ins
+and the scenario (name, arity, argument types, robots, obstacle indices:
+:func:`stlplan.stl.trace.check_spec`), the error naming the signal and its
+column. :func:`check_semantics` adds the checks that need geometry (start
+inside an obstacle, overlapping starts, horizon too short for the trip).
 
 Examples
 --------
@@ -22,7 +28,6 @@ from __future__ import annotations
 
 import json
 import math
-import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Iterable
@@ -360,10 +365,41 @@ def _parse_dynamics(d: Any, path: str) -> Dynamics:
     raise _err(f"{path}.model", f"must be 'unicycle' or 'single_integrator', got {model!r}")
 
 
-_NAME_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")  # ASCII, as the schema and the STL grammar
-
 _TOP_KEYS = {"format", "name", "bounds", "obstacles", "dynamic_obstacles", "robots", "dt", "horizon",
              "goal_radius", "epsilon", "spec", "meta"}
+
+
+def _robot_names(robots_raw: list) -> list[str]:
+    """Every robot's name: its ``name`` (any non-empty string, unique), else the first free ``r{k}``, k >= i.
+
+    An explicit name that is not a non-empty string, or one used twice, is an
+    error naming the field; a default name never takes an explicit name of
+    another robot (``[{}, {"name": "r0"}]`` names the first robot ``r1``).
+    """
+    explicit: dict[str, int] = {}
+    for i, r in enumerate(robots_raw):
+        r = _obj(r, f"robots[{i}]")
+        if "name" not in r:
+            continue
+        name = r["name"]
+        if not isinstance(name, str) or not name:
+            got = repr(name) if isinstance(name, str) else type(name).__name__
+            raise _err(f"robots[{i}].name", f"must be a non-empty string, got {got}")
+        if name in explicit:
+            raise _err(f"robots[{i}].name", f"duplicate robot name {name!r} (also robots[{explicit[name]}])")
+        explicit[name] = i
+    taken = set(explicit)
+    out = []
+    for i, r in enumerate(robots_raw):
+        if "name" in r:
+            out.append(r["name"])
+            continue
+        k = i
+        while f"r{k}" in taken:
+            k += 1
+        taken.add(f"r{k}")
+        out.append(f"r{k}")
+    return out
 
 
 def scenario_from_dict(doc: Any, *, semantic: bool = True) -> Scenario:
@@ -416,13 +452,10 @@ def scenario_from_dict(doc: Any, *, semantic: bool = True) -> Scenario:
     if not robots_raw:
         raise _err("robots", "must list at least one robot")
     robots = []
+    names = _robot_names(robots_raw)
     for i, r in enumerate(robots_raw):
         p = f"robots[{i}]"
-        r = _obj(r, p)
         _check_keys(r, {"name", "start", "goal", "shape", "size", "start_time", "dynamics"}, p)
-        rname = r.get("name", f"r{i}")
-        if not isinstance(rname, str) or not _NAME_RE.match(rname):
-            raise _err(f"{p}.name", f"must be an identifier (letters, digits, '_'), got {rname!r}")
         start = _vec(r.get("start"), f"{p}.start", (2, 3))
         if len(start) == 2:
             start = (start[0], start[1], 0.0)
@@ -433,12 +466,7 @@ def scenario_from_dict(doc: Any, *, semantic: bool = True) -> Scenario:
         size = _num(r.get("size"), f"{p}.size", default=0.2, positive=True)
         st = _num(r.get("start_time"), f"{p}.start_time", default=0.0, nonneg=True)
         dynamics = _parse_dynamics(r.get("dynamics"), f"{p}.dynamics")
-        robots.append(Robot(rname, start, goal, shape, size, st, dynamics))
-    seen = {}
-    for i, r in enumerate(robots):
-        if r.name in seen:
-            raise _err(f"robots[{i}].name", f"duplicate robot name {r.name!r} (also robots[{seen[r.name]}])")
-        seen[r.name] = i
+        robots.append(Robot(names[i], start, goal, shape, size, st, dynamics))
     dt = _num(doc.get("dt"), "dt", default=0.1, positive=True)
     horizon = _num(doc.get("horizon"), "horizon", default=60.0, positive=True)
     if dt > horizon:
@@ -463,18 +491,16 @@ def scenario_from_dict(doc: Any, *, semantic: bool = True) -> Scenario:
 
 
 def _check_spec(sc: Scenario) -> None:
+    """The spec parses and every signal in it is a built-in used correctly
+    (:func:`stlplan.stl.trace.check_signal`: name, arity, argument types, the
+    scenario's robots, obstacle indices, ...); the error names the column."""
     from .errors import SpecError
-    from .stl.parser import parse
-    from .stl.formula import robots as formula_robots
+    from .stl.trace import check_spec
 
     try:
-        f = parse(sc.spec)
+        check_spec(sc.spec, sc)
     except SpecError as e:
         raise _err("spec", str(e).removeprefix("spec: ")) from None
-    names = {r.name for r in sc.robots}
-    for rn in sorted(formula_robots(f)):
-        if rn not in names:
-            raise _err("spec", f"names unknown robot {rn!r}")
 
 
 def check_semantics(sc: Scenario) -> None:
@@ -671,7 +697,7 @@ SCENARIO_SCHEMA: dict = {
         "robots": {"type": "array", "minItems": 1, "items": {
             "type": "object", "required": ["start", "goal"], "additionalProperties": False,
             "properties": {
-                "name": {"type": "string", "pattern": "^[A-Za-z_][A-Za-z0-9_]*$"},
+                "name": {"type": "string", "minLength": 1},
                 "start": {"type": "array", "items": {"type": "number"}, "minItems": 2, "maxItems": 3},
                 "goal": _VEC2,
                 "shape": {"enum": ["box", "disc"]},

@@ -89,6 +89,10 @@ GOOD_DOCS = {
     "blank_spec_is_none": {**minimal(), "spec": "   "},
     "empty_lists": {**minimal(), "obstacles": [], "dynamic_obstacles": []},
     "int_numbers": {**minimal(), "dt": 1, "horizon": 30, "epsilon": 0},
+    "any_robot_names": {**minimal(), "bounds": [0, 0, 14, 10], "robots": [
+        {"name": n, "start": [1 + 2 * i, 1], "goal": [1 + 2 * i, 8]}
+        for i, n in enumerate(["amr-01", "uav.2", "Turtle Bot 3", "ロボット1", "G", " "])],
+        "spec": 'G[0,60](clear("amr-01", "uav.2") > 0.1) & F[0,60](reach("ロボット1", 0.5)) & F x("G") > 0'},
 }
 
 
@@ -157,6 +161,32 @@ def test_defaults_applied():
     partial = scenario_from_dict({**minimal(), "robots": [
         {"start": [1, 1], "goal": [2, 2], "dynamics": {"v_max": 2.0}}]})
     assert partial.robots[0].dynamics == Unicycle(v_max=2.0)
+
+
+def test_robot_names_are_any_strings():
+    """FORMATS.md: a name is any non-empty string, unique; kept exactly as written."""
+    names = ["amr-01", "uav.2", "Turtle Bot 3", "ロボット1", "G", "inf", 'say "hi"\\', "tab\there", "r0"]
+    doc = {**minimal(), "bounds": [0, 0, 30, 10], "robots": [
+        {"name": n, "start": [1 + 3 * i, 1], "goal": [1 + 3 * i, 8]} for i, n in enumerate(names)]}
+    sc = scenario_from_dict(doc)
+    assert [r.name for r in sc.robots] == names
+    assert [r.name for r in scenario_from_dict(json.loads(json.dumps(scenario_to_dict(sc)))).robots] == names
+    assert [r.name for r in parse_scenario_text(yaml.safe_dump(scenario_to_dict(sc)), suffix=".yaml").robots] == names
+    assert list(VALIDATOR.iter_errors(doc)) == []
+
+
+def test_default_names_never_take_an_explicit_name():
+    def names(robots):
+        doc = {**minimal(), "bounds": [0, 0, 30, 10],
+               "robots": [{**r, "start": [1 + 3 * i, 1], "goal": [1 + 3 * i, 8]} for i, r in enumerate(robots)]}
+        return [r.name for r in scenario_from_dict(doc).robots]
+
+    assert names([{}, {}, {}]) == ["r0", "r1", "r2"]
+    assert names([{}, {"name": "r0"}]) == ["r1", "r0"]
+    assert names([{}, {"name": "r0"}, {"name": "r1"}, {}]) == ["r2", "r0", "r1", "r3"]
+    assert names([{"name": "r1"}, {}, {}]) == ["r1", "r2", "r3"]
+    assert names([{}, {}, {"name": "r1"}, {"name": "r3"}]) == ["r0", "r2", "r1", "r3"]
+    assert names([{}, {"name": "amr-01"}]) == ["r0", "amr-01"]
 
 
 def test_moving_shape_center_is_an_offset():
@@ -242,11 +272,14 @@ BAD = [
     ("robot_unknown", _with(["robots", 0, "colour"], "red"), "robots[0].colour: unknown field"),
     ("robot_size", _with(["robots", 2, "size"], 0), "robots[2].size: must be > 0"),
     ("robot_size_neg", _with(["robots", 2, "size"], -0.1), "robots[2].size: must be > 0"),
-    ("robot_name_digit", _with(["robots", 0, "name"], "0r"), "robots[0].name: must be an identifier"),
-    ("robot_name_unicode", _with(["robots", 0, "name"], "r\u00e9"), "robots[0].name: must be an identifier"),
-    ("robot_name_dash", _with(["robots", 0, "name"], "r-0"), "robots[0].name: must be an identifier"),
+    ("robot_name_empty", _with(["robots", 1, "name"], ""), "robots[1].name: must be a non-empty string, got ''"),
+    ("robot_name_number", _with(["robots", 0, "name"], 3), "robots[0].name: must be a non-empty string, got int"),
+    ("robot_name_null", _with(["robots", 2, "name"], None), "robots[2].name: must be a non-empty string, got NoneType"),
+    ("robot_name_list", _with(["robots", 0, "name"], ["r0"]), "robots[0].name: must be a non-empty string, got list"),
     ("robot_name_dup", _with(["robots", 2, "name"], "r0"),
      "robots[2].name: duplicate robot name 'r0' (also robots[0])"),
+    ("robot_name_dup_any", _with(["robots", 2, "name"], "amr-01", _with(["robots", 0, "name"], "amr-01")),
+     "robots[2].name: duplicate robot name 'amr-01' (also robots[0])"),
     ("start_missing", _with(["robots", 0, "start"], ...), "robots[0].start: must be a list of 2 or 3 numbers"),
     ("start_len", _with(["robots", 0, "start"], [0, 0, 0, 0]), "robots[0].start: must have 2 or 3 entries, got 4"),
     ("goal_len", _with(["robots", 0, "goal"], [0, 0, 0]), "robots[0].goal: must have 2 entries, got 3"),
@@ -274,7 +307,13 @@ BAD = [
     ("epsilon_neg", _with(["epsilon"], -0.01), "epsilon: must be >= 0"),
     ("spec_type", _with(["spec"], 3), "spec: must be a string in the STL grammar or null"),
     ("spec_syntax", _with(["spec"], "G[0,10] (x(r0) >"), "spec: "),
-    ("spec_unknown_robot", _with(["spec"], "F (x(r9) > 0)"), "spec: names unknown robot 'r9'"),
+    ("spec_unknown_robot", _with(["spec"], "F (x(r9) > 0)"),
+     "spec: column 4: x(r9): unknown robot 'r9' (robots: 'r0', 'r1', 'r2')"),
+    ("spec_unknown_signal", _with(["spec"], "G[0,60](!inbox(r1, 4, 2.5, 6, 5.5))"),
+     "spec: column 10: inbox(r1, 4, 2.5, 6, 5.5): unknown signal 'inbox' (did you mean 'in_box'? built-ins: "),
+    ("spec_arity", _with(["spec"], "F[0,60] reach(r0)"), "spec: column 9: reach(r0) takes 2 arguments (robot, radius), got 1"),
+    ("spec_swapped", _with(["spec"], "F[0,60] reach(0.3, r0)"),
+     "spec: column 9: reach(0.3, r0): argument 1 (robot) must be a robot name, got the number 0.3"),
     ("meta_type", _with(["meta"], [1]), "meta: must be an object"),
     # semantic checks
     ("start_outside_bounds", _with(["robots", 0, "start"], [3.2, 0.0]),
@@ -362,8 +401,8 @@ STRUCTURAL_IDS = {"not_object", "format_missing", "format_bad", "unknown_top", "
                 "bounds_len", "bounds_str", "obstacles_not_list", "obstacle_type", "obstacle_unknown",
                 "box_no_size", "box_size_zero", "circle_radius", "circle_no_center", "poly_two", "poly_vertex",
                 "dyn_no_waypoints", "dyn_waypoint_shape", "dyn_unknown", "robots_empty", "robots_missing",
-                "robot_not_object", "robot_unknown", "robot_size", "robot_name_digit", "robot_name_unicode",
-                "robot_name_dash", "start_missing", "start_len", "goal_len", "shape_bad", "start_time_neg",
+                "robot_not_object", "robot_unknown", "robot_size", "robot_name_empty", "robot_name_number",
+                "robot_name_null", "robot_name_list", "start_missing", "start_len", "goal_len", "shape_bad", "start_time_neg",
                 "dynamics_not_object", "model_bad", "unicycle_norm", "si_a_max", "norm_bad", "v_max_zero",
                 "a_max_zero", "v_min_neg", "dt_zero", "dt_str", "goal_radius_zero", "epsilon_neg", "spec_type",
                 "meta_type", "bounds_bool"}

@@ -23,7 +23,8 @@ from stlplan.stl import (
     parse,
 )
 
-from stlplan.stl.formula import RESERVED_WORDS, robots, signals
+from stlplan.stl.formula import RESERVED_WORDS, arg_text, quote_string, robots, signals
+from stlplan.stl.parser import parse_with_positions
 
 INF = math.inf
 X0 = Signal("x", ("r0",))
@@ -127,10 +128,73 @@ def test_linear_predicates(text, coeffs, const):
         ("t() > 0", Signal("t", ())),
         ("p(r0, -2, 1e3) > 0", Signal("p", ("r0", -2.0, 1000.0))),
         ("q(G, inf) > 0", Signal("q", ("G", "inf"))),
+        ('q("G", "inf") > 0', Signal("q", ("G", "inf"))),
+        ('dist_inf("amr-01", r1) > 0.5', Signal("dist_inf", ("amr-01", "r1"))),
+        ('x("uav.2") > 0', Signal("x", ("uav.2",))),
+        ('x("Turtle Bot 3") > 0', Signal("x", ("Turtle Bot 3",))),
+        ('x("ロボット1") > 0', Signal("x", ("ロボット1",))),
+        ('x("r0") > 0', X0),
+        ('x("") > 0', Signal("x", ("",))),
+        (r'x("a\"b\\c") > 0', Signal("x", ('a"b\\c',))),
+        (r'x("tab\tnl\ncr\r") > 0', Signal("x", ("tab\tnl\ncr\r",))),
+        (r'x("\u00e9\u00E9\U0001F916") > 0', Signal("x", ("\u00e9\u00e9\U0001f916",))),
+        ('x("a,b)(c") > 0', Signal("x", ("a,b)(c",))),
+        ('x("line\nbreak") > 0', Signal("x", ("line\nbreak",))),   # a raw newline inside the quotes
     ],
 )
 def test_signal_arguments(text, sig):
     assert signals(parse(text)) == {sig}
+    assert parse(str(parse(text))) == parse(text)
+
+
+@pytest.mark.parametrize(
+    "sig, text",
+    [
+        (Signal("x", ("r0",)), "x(r0)"),
+        (Signal("x", ("amr-01",)), 'x("amr-01")'),
+        (Signal("x", ("uav.2",)), 'x("uav.2")'),
+        (Signal("x", ("Turtle Bot 3",)), 'x("Turtle Bot 3")'),
+        (Signal("x", ("ロボット1",)), 'x("ロボット1")'),
+        (Signal("x", ("G",)), 'x("G")'),            # reserved words are quoted
+        (Signal("x", ("inf",)), 'x("inf")'),
+        (Signal("x", ("true",)), 'x("true")'),
+        (Signal("x", ("",)), 'x("")'),
+        (Signal("x", ('say "hi"\\',)), r'x("say \"hi\"\\")'),
+        (Signal("x", ("a\nb\tc\rd",)), r'x("a\nb\tc\rd")'),
+        (Signal("x", ("nb\u00a0sp\x00\u200b",)), r'x("nb\u00a0sp\u0000\u200b")'),
+        (Signal("x", ("\ud800",)), r'x("\ud800")'),       # a lone surrogate, as JSON can give
+        (Signal("x", ("robot\U000e0001",)), r'x("robot\U000e0001")'),
+        (Signal("reach", ("amr-01", 0.5)), 'reach("amr-01", 0.5)'),
+    ],
+)
+def test_signal_printing(sig, text):
+    assert str(sig) == text
+    assert "\n" not in str(sig)
+    assert signals(parse(f"{text} > 0")) == {sig}
+
+
+def test_quote_string_and_arg_text():
+    assert quote_string("amr-01") == '"amr-01"'
+    assert quote_string('a"b') == r'"a\"b"'
+    assert arg_text("r0") == "r0" and arg_text("U") == '"U"' and arg_text(0.5) == "0.5" and arg_text(2.0) == "2"
+
+
+def test_parse_with_positions():
+    text = 'G[0,60](!inbox(r1, 4, 2.5, 6, 5.5)) & F(reach("ロボット1", 0.5) > 0 | x(r1) > reach("ロボット1", 0.5))'
+    f, sites = parse_with_positions(text)
+    assert f == parse(text)
+    second = text.index("reach", text.index("reach") + 1)
+    expected = [("inbox(r1, 4, 2.5, 6, 5.5)", 9), ('reach("ロボット1", 0.5)', text.index("reach")),
+                ("x(r1)", text.index("x(r1)")), ('reach("ロボット1", 0.5)', second)]
+    assert [(str(s.signal), s.offset, s.where) for s in sites] == [
+        (t, k, f"column {k + 1}") for t, k in expected]
+    for s in sites:
+        assert text[s.offset:].startswith(s.signal.name)
+    # a '(' read first as an expression, then as a formula: the positions of the failed reading are dropped
+    f, sites = parse_with_positions("(x(r0) > 1 & y(r1) < 2)")
+    assert [(s.signal, s.offset) for s in sites] == [(X0, 1), (Y1, 13)]
+    _, sites = parse_with_positions("x(r0) >\n  y(r1)")
+    assert [s.where for s in sites] == ["line 1, column 1", "line 2, column 3"]
 
 
 # ----------------------------------------------------------------------------
@@ -199,6 +263,21 @@ ERRORS = [
     ("x(r0, 1e999) > 0", r"^spec: column 1: signal x: argument 1: must be finite"),
     ("1e999 * x(r0) > 0", r"^spec: column 1: predicate: coefficient .* must be finite"),
     ("x(r0) >\n  1 &", r"^spec: line 2, column 6: expected"),
+    # quoted names
+    ('x("amr-01) > 0', r"^spec: column 3: unterminated string \(no closing '\"'\)$"),
+    (r'x("a\q") > 0', r"^spec: column 5: bad escape '\\q' in a quoted name: unknown escape"),
+    (r'x("a\u12") > 0', r"^spec: column 5: bad escape '\\u12' in a quoted name: '\\u' takes 4 hex digits"),
+    (r'x("\U00110000") > 0', r"^spec: column 4: bad escape .*'\\U' takes 8 hex digits \(at most 0010ffff\)"),
+    ('"amr-01" > 0', r"^spec: column 1: expected a number, a signal or '\(' but found '\"amr-01\"'$"),
+    ('"x"(r0) > 0', r"^spec: column 1: expected a number, a signal or '\(' but found"),
+    ('G["0",1] x(r0) > 0', r"^spec: column 3: expected a number or 'inf'"),
+    # an unquoted name that is not an identifier: the error says how to write it
+    ("reach(amr-01, 0.5)", r'^spec: column 10: expected \'\)\' but found \'-\' \(a name that is not an identifier '
+     r'goes in double quotes, e\.g\. "amr-01"\)$'),
+    ("reach(uav.2, 0.5)", r'^spec: column 10: .*e\.g\. "uav\.2"\)$'),
+    ("clear(Turtle Bot 3, r1) > 0", r'^spec: column 14: expected \'\)\' but found \'Bot\' .*e\.g\. "Turtle Bot 3"\)$'),
+    ("reach(ロボット1, 0.5)", r'^spec: column 7: unexpected character \'ロ\' \(.*e\.g\. "ロボット1"\)$'),
+    ("x(r0 > 1)", r"^spec: column 6: expected '\)' but found '>'$"),   # no hint: not a name
 ]
 
 
@@ -237,7 +316,9 @@ CONSTRUCTION_ERRORS = [
     (lambda: Implies(a, 1), r"expected a Formula"),
     (lambda: Signal("G", ("r0",)), r"reserved word"),
     (lambda: Signal("1x", ()), r"must be an identifier"),
-    (lambda: Signal("x", ("r 0",)), r"must be an identifier"),
+    (lambda: Signal("x", (b"r0",)), r"signal x: argument 0: expected a number, got bytes"),
+    (lambda: Signal("x y", ("r0",)), r"must be an identifier"),
+    (lambda: Signal("ロボット", ("r0",)), r"must be an identifier"),
     (lambda: Signal("x", (math.inf,)), r"must be finite"),
     (lambda: Signal("x", "r0"), r"args must be a tuple"),
     (lambda: Predicate(((X0, math.nan),), 0.0), r"must be finite"),
@@ -327,7 +408,18 @@ finite = st.one_of(
     st.integers(-100, 100).map(float),
     st.sampled_from([0.1, 0.3, -0.5, 1e-300, 5e-324, 1.0, -1.0]),
 )
-sigs = st.builds(Signal, names, st.lists(st.one_of(idents, finite), max_size=3).map(tuple))
+# any string can be a signal argument (a robot name): identifiers, reserved words, and
+# text with quotes, backslashes, spaces, control characters, non-ASCII letters, surrogates
+str_args = st.one_of(
+    idents,
+    st.sampled_from(sorted(RESERVED_WORDS) + ["amr-01", "uav.2", "Turtle Bot 3", "ロボット1", "", '"', "\\",
+                                              '\\"', '"\\', "a,b", "x)", "(", " ", "\n", "\t", "é", "\x00",
+                                              "\ud800", "\U0001f916", "\u00a0", "r0 ", " r0"]),
+    st.text(min_size=1, max_size=8),
+    st.text(alphabet=st.characters(codec=None), min_size=1, max_size=8),
+    st.text(alphabet=st.sampled_from(list('"\\ ,()[]-.:ab0\n')), min_size=1, max_size=8),
+)
+sigs = st.builds(Signal, names, st.lists(st.one_of(idents, str_args, finite), max_size=3).map(tuple))
 preds = st.builds(Predicate, st.lists(st.tuples(sigs, finite), max_size=3).map(tuple), finite)
 times = st.one_of(
     st.floats(0, 1e6, allow_nan=False),
@@ -376,6 +468,19 @@ def test_round_trip(f):
     assert g == f
     assert hash(g) == hash(f)
     assert str(g) == text
+
+
+@settings(max_examples=500, deadline=None)
+@given(names, st.lists(st.one_of(str_args, finite), min_size=1, max_size=4))
+def test_round_trip_of_any_robot_name(name, args):
+    """Robot names are any strings: a signal prints so that it parses back to itself."""
+    sig = Signal(name, tuple(args))
+    text = str(sig)
+    assert "\n" not in text and text.isprintable()
+    for f in (Predicate.of(sig, ">", 0.5), Always(0, 60, Predicate.of(sig, ">", 0.5)) & Eventually(
+            0, 60, Predicate(((Signal("reach", (args[0], 0.5)), 1.0),), 0.0))):
+        assert parse(str(f)) == f
+        assert str(parse(str(f))) == str(f)
 
 
 @settings(max_examples=100, deadline=None)

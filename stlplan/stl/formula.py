@@ -43,6 +43,8 @@ __all__ = [
     "robots",
     "subformulas",
     "RESERVED_WORDS",
+    "arg_text",
+    "quote_string",
 ]
 
 #: Words of the text grammar that cannot be used as signal names.
@@ -51,7 +53,7 @@ RESERVED_WORDS = frozenset(
 )
 
 #: Signal names whose first *two* arguments are robot names.
-PAIRWISE_SIGNALS = frozenset({"dist_inf", "dist2"})
+PAIRWISE_SIGNALS = frozenset({"dist_inf", "dist2", "clear"})
 
 _IDENT_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 
@@ -68,6 +70,48 @@ def _fmt_num(x: float) -> str:
     if x.is_integer() and abs(x) < 1e16:
         return str(int(x))
     return repr(x)
+
+
+_ESCAPES = {'"': '\\"', "\\": "\\\\", "\n": "\\n", "\t": "\\t", "\r": "\\r"}
+
+
+def quote_string(text: str) -> str:
+    """``text`` as a double-quoted string literal of the grammar (docs/STL.md, "Quoted names").
+
+    ``"`` and ``\\`` are escaped with a backslash, newline, tab and carriage
+    return are written ``\\n``, ``\\t``, ``\\r``, any other character that is
+    not printable (``str.isprintable``: control and format characters,
+    separators other than the space, lone surrogates) is written ``\\uXXXX``
+    or ``\\UXXXXXXXX``; every other character, non-ASCII letters included,
+    stands for itself.  The result is one line and the parser reads it back
+    to ``text``.
+    """
+    out = ['"']
+    for ch in text:
+        esc = _ESCAPES.get(ch)
+        if esc is not None:
+            out.append(esc)
+        elif ch.isprintable():
+            out.append(ch)
+        else:
+            o = ord(ch)
+            out.append(f"\\u{o:04x}" if o <= 0xFFFF else f"\\U{o:08x}")
+    out.append('"')
+    return "".join(out)
+
+
+def arg_text(arg: "str | float") -> str:
+    """Text of one signal argument: a number, a bare identifier, or a quoted string.
+
+    A string that is an ASCII identifier and not a reserved word prints bare
+    (``r0``); any other string prints quoted (``"amr-01"``, ``"G"``,
+    ``"ロボット1"``, see :func:`quote_string`).
+    """
+    if isinstance(arg, str):
+        if _IDENT_RE.match(arg) and arg not in RESERVED_WORDS:
+            return arg
+        return quote_string(arg)
+    return _fmt_num(arg)
 
 
 def _as_float(value: object, what: str, *, allow_inf: bool = False) -> float:
@@ -113,12 +157,14 @@ class Signal:
         Identifier of the signal (letters, digits, ``_``; not a reserved word
         of the grammar such as ``G`` or ``until``).
     args : tuple of (str or float)
-        Arguments: identifiers (robot names, ...) or finite numbers.  Integers
-        are stored as floats, lists are stored as tuples.
+        Arguments: strings (robot names, any text) or finite numbers.
+        Integers are stored as floats, lists are stored as tuples.
 
     Notes
     -----
-    Prints as ``name(arg, ...)``, e.g. ``reach(r2, 0.3)``.
+    Prints as ``name(arg, ...)``, e.g. ``reach(r2, 0.3)``; a string argument
+    that is not an ASCII identifier (or is a reserved word) prints quoted,
+    ``reach("amr-01", 0.3)`` (:func:`arg_text`).
     """
 
     name: str
@@ -134,15 +180,13 @@ class Signal:
         norm: list[Arg] = []
         for i, arg in enumerate(self.args):
             if isinstance(arg, str):
-                if not _IDENT_RE.match(arg):
-                    raise SpecError(f"signal {self.name}: argument {i} {arg!r} must be an identifier")
                 norm.append(arg)
             else:
                 norm.append(_as_float(arg, f"signal {self.name}: argument {i}"))
         object.__setattr__(self, "args", tuple(norm))
 
     def __str__(self) -> str:
-        inner = ", ".join(a if isinstance(a, str) else _fmt_num(a) for a in self.args)
+        inner = ", ".join(arg_text(a) for a in self.args)
         return f"{self.name}({inner})"
 
 
@@ -544,8 +588,8 @@ def robots(formula: Formula) -> set[str]:
     """Robot names mentioned by ``formula`` (MA-STL, paper Definition 2).
 
     The first argument of every signal is taken as a robot name, except for
-    the pairwise signals ``dist_inf`` and ``dist2`` whose first two arguments
-    are robots.  Only string arguments count.
+    the pairwise signals ``dist_inf``, ``dist2`` and ``clear`` whose first two
+    arguments are robots.  Only string arguments count.
     """
     out: set[str] = set()
     for sig in signals(formula):

@@ -17,10 +17,17 @@ See ``docs/STL.md`` for the full grammar.  In short, loosest to tightest::
     term      := factor ( ('*' | '/') factor )*
     factor    := ('-' | '+') factor | number | signal | '(' expr ')'
     signal    := ident '(' ( arg ( ',' arg )* )? ')'
-    arg       := ident | '-'? number
+    arg       := ident | string | '-'? number
+    string    := '"' ( any character but '"' and '\\' | escape )* '"'
+    escape    := '\\"' | '\\\\' | '\\n' | '\\t' | '\\r' | '\\u' hex{4} | '\\U' hex{8}
 
 A missing interval means ``[0, inf]``.  A bare expression used as a formula
-means ``expr >= 0``.  Expressions must be linear in the signals.
+means ``expr >= 0``.  Expressions must be linear in the signals.  A string
+argument names anything that is not an ASCII identifier, e.g. a robot
+``dist_inf("amr-01", r1) > 0.5``.
+
+:func:`parse_with_positions` also returns where each signal occurs in the
+text (for error messages that name the column of a signal).
 """
 
 from __future__ import annotations
@@ -28,11 +35,12 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass
-from typing import Callable, NoReturn, TypeVar
+from typing import Callable, NamedTuple, NoReturn, TypeVar
 
 from stlplan.errors import SpecError
 from stlplan.stl.formula import (
     RESERVED_WORDS,
+    quote_string,
     Always,
     And,
     Eventually,
@@ -47,7 +55,7 @@ from stlplan.stl.formula import (
     Until,
 )
 
-__all__ = ["parse"]
+__all__ = ["parse", "parse_with_positions", "SignalSite"]
 
 _T = TypeVar("_T")
 
@@ -56,19 +64,35 @@ _TOKEN_RE = re.compile(
     (?P<ws>\s+)
   | (?P<num>(?:\d+\.\d*|\.\d+|\d+)(?:[eE][+-]?\d+)?)
   | (?P<ident>[A-Za-z_][A-Za-z0-9_]*)
+  | (?P<str>"(?:[^"\\]|\\.)*")
   | (?P<op>->|>=|<=|[()\[\],+\-*/<>!&|])
     """,
-    re.VERBOSE,
+    re.VERBOSE | re.DOTALL,
 )
+
+_SIMPLE_ESCAPES = {'"': '"', "\\": "\\", "n": "\n", "t": "\t", "r": "\r"}
+_HEX_DIGITS = frozenset("0123456789abcdefABCDEF")
+_QUOTE_HINT = 'a name that is not an identifier goes in double quotes, e.g. '
+# an argument that reads like a name with '-', '.' or spaces in it (amr-01, uav.2, Turtle Bot 3)
+_UNQUOTED_RE = re.compile(r"[^\s,()\[\]\"<>=!&|*/+]+(?: +[^\s,()\[\]\"<>=!&|*/+]+)* *")
+
+
+class SignalSite(NamedTuple):
+    """One occurrence of a signal in the text of a formula."""
+
+    signal: Signal
+    offset: int  #: 0-based offset of the signal's name in the text
+    where: str  #: ``"column 11"``, or ``"line 2, column 6"`` for multi-line text
 
 _COMPARISONS = (">=", ">", "<=", "<")
 
 
 @dataclass(frozen=True)
 class _Tok:
-    kind: str  # 'num', 'ident', 'op', 'end'
+    kind: str  # 'num', 'ident', 'str', 'op', 'end'
     text: str
     pos: int  # 0-based offset into the text
+    value: str | None = None  # the decoded string of a 'str' token
 
 
 class _ParseError(SpecError):
@@ -110,6 +134,7 @@ class _Parser:
         self.text = text
         self.toks = self._lex(text)
         self.i = 0
+        self.sites: list[SignalSite] = []
 
     # -- lexing --------------------------------------------------------------
 
@@ -127,14 +152,55 @@ class _Parser:
             m = _TOKEN_RE.match(text, pos)
             if m is None:
                 ch = text[pos]
+                if ch == '"':
+                    raise SpecError(f"spec: {self._where(pos)}: unterminated string (no closing '\"')")
                 shown = repr(ch)[1:-1] if ch.isprintable() else ascii(ch)[1:-1]
-                raise SpecError(f"spec: {self._where(pos)}: unexpected character '{shown}'")
+                hint = ""
+                if ch.isalnum() or ch == "_" or ("a" + ch).isidentifier():
+                    word = re.match(r"[^\s,()\[\]]*", text[pos:]).group()
+                    start = pos
+                    while start > 0 and (text[start - 1].isalnum() or text[start - 1] in "_-."):
+                        start -= 1
+                    word = text[start:pos] + word
+                    hint = f" ({_QUOTE_HINT}{quote_string(word)})"
+                raise SpecError(f"spec: {self._where(pos)}: unexpected character '{shown}'{hint}")
             kind = m.lastgroup
-            if kind != "ws":
+            if kind == "str":
+                toks.append(_Tok(kind, m.group(), pos, self._unquote(m.group(), pos)))
+            elif kind != "ws":
                 toks.append(_Tok(kind, m.group(), pos))
             pos = m.end()
         toks.append(_Tok("end", "", len(text)))
         return toks
+
+    def _unquote(self, lit: str, pos: int) -> str:
+        """The string a quoted literal stands for (escapes of docs/STL.md)."""
+        out: list[str] = []
+        i, end = 1, len(lit) - 1
+        while i < end:
+            ch = lit[i]
+            if ch != "\\":
+                out.append(ch)
+                i += 1
+                continue
+            nxt = lit[i + 1]  # the lexer's pattern guarantees a character after '\'
+            if nxt in _SIMPLE_ESCAPES:
+                out.append(_SIMPLE_ESCAPES[nxt])
+                i += 2
+                continue
+            width = {"u": 4, "U": 8}.get(nxt)
+            digits = lit[i + 2:i + 2 + width] if width else ""
+            if width and len(digits) == width and set(digits) <= _HEX_DIGITS and int(digits, 16) <= 0x10FFFF:
+                out.append(chr(int(digits, 16)))
+                i += 2 + width
+                continue
+            bad = lit[i:min(i + 2 + (width or 0), end)]
+            shown = bad if bad.isprintable() else ascii(bad)[1:-1]
+            why = f"'\\{nxt}' takes {width} hex digits" + (" (at most 0010ffff)" if width == 8 else "") \
+                if width else "unknown escape"
+            raise SpecError(f"spec: {self._where(pos + i)}: bad escape '{shown}' in a quoted name: {why} "
+                            '(escapes: \\" \\\\ \\n \\t \\r \\uXXXX \\UXXXXXXXX)')
+        return "".join(out)
 
     # -- helpers -------------------------------------------------------------
 
@@ -262,12 +328,13 @@ class _Parser:
             # e.g. '(x(r0) + 1) > 2', or a parenthesized formula.  Try the
             # predicate first: whenever both readings succeed they mean the
             # same thing.  If both fail, report the one that got further.
-            start = self.i
+            start, mark = self.i, len(self.sites)
             try:
                 return self.predicate()
             except _ParseError as exc:
                 first = exc
             self.i = start
+            del self.sites[mark:]
             try:
                 return self.paren_formula()
             except _ParseError as exc:
@@ -347,19 +414,37 @@ class _Parser:
         args: list[object] = []
         if not self.at(")"):
             while True:
+                first = self.tok
                 args.append(self.arg())
                 if self.at(","):
                     self.i += 1
                     continue
+                if not self.at(")"):
+                    self.fail_unquoted(first)
                 break
         self.expect(")")
-        return self.build(name, lambda: Signal(name.text, tuple(args)))
+        sig = self.build(name, lambda: Signal(name.text, tuple(args)))
+        self.sites.append(SignalSite(sig, name.pos, self._where(name.pos)))
+        return sig
+
+    def fail_unquoted(self, first: _Tok) -> NoReturn:
+        """``expected ')'``, with a hint when the argument looks like an unquoted name (``amr-01``)."""
+        tok = self.tok
+        msg = f"expected ')' but found {_describe(tok)}"
+        m = _UNQUOTED_RE.match(self.text, first.pos)
+        if first.kind in ("ident", "num") and m is not None and m.end() < len(self.text) \
+                and self.text[m.end()] in ",)":
+            msg += f" ({_QUOTE_HINT}{quote_string(m.group().strip())})"
+        self.fail_at(tok, msg)
 
     def arg(self) -> object:
         t = self.tok
         if t.kind == "ident":
             self.i += 1
             return t.text
+        if t.kind == "str":
+            self.i += 1
+            return t.value
         sign = 1.0
         if self.at("-"):
             self.i += 1
@@ -368,7 +453,20 @@ class _Parser:
         if t.kind == "num":
             self.i += 1
             return sign * float(t.text)
-        self.fail("a signal argument (identifier or number)")
+        self.fail("a signal argument (identifier, quoted name or number)")
+
+
+def _run(text: object) -> _Parser:
+    if not isinstance(text, str):
+        raise SpecError(f"spec: expected a string, got {type(text).__name__}")
+    try:
+        p = _Parser(text)
+        p.formula = p.parse()
+        return p
+    except RecursionError:
+        raise SpecError("spec: formula is nested too deeply") from None
+    except SpecError as exc:
+        raise SpecError(str(exc)) from None
 
 
 def parse(text: str) -> Formula:
@@ -392,11 +490,20 @@ def parse(text: str) -> Formula:
         ``spec: column 14: expected ']' but found ','``), a non-linear
         predicate or a bad interval.
     """
-    if not isinstance(text, str):
-        raise SpecError(f"spec: expected a string, got {type(text).__name__}")
-    try:
-        return _Parser(text).parse()
-    except RecursionError:
-        raise SpecError("spec: formula is nested too deeply") from None
-    except SpecError as exc:
-        raise SpecError(str(exc)) from None
+    return _run(text).formula
+
+
+def parse_with_positions(text: str) -> tuple[Formula, list[SignalSite]]:
+    """:func:`parse`, and every occurrence of a signal in the text.
+
+    Returns
+    -------
+    formula : Formula
+        ``parse(text)``.
+    sites : list of SignalSite
+        ``(signal, offset, where)`` for every signal occurrence, in text
+        order (repeats kept); ``where`` is the ``"column N"`` (or
+        ``"line L, column N"``) of the signal's name, as in parse errors.
+    """
+    p = _run(text)
+    return p.formula, list(p.sites)

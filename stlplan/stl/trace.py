@@ -45,12 +45,22 @@ Built-in signals (robot arguments are robot names, the others numbers):
 ``dist_point(r, px, py)``                 ``||p - (px, py)||_inf``
 ========================================  ===================================================
 
-An unknown signal name, a wrong number or type of arguments, or an unknown
-robot raise :class:`~stlplan.errors.SpecError` naming the signal.
+A robot argument is a robot's name, written bare when it is an identifier
+(``x(r0)``) and quoted otherwise (``x("amr-01")``, docs/STL.md).
+
+:func:`check_signal` holds the rules every built-in signal's arguments obey
+(name, arity, argument types, robots of the scenario, an obstacle index in
+range, ``xmin <= xmax``, moving obstacles for ``dist_dyn``, two different
+robots for the pairwise signals); :func:`check_spec` applies them to every
+signal of a spec text and names the column of the first bad one.  The
+scenario loader (every ``spec`` is checked when it loads) and
+:class:`TraceContext` (every signal it resolves) both use them.  A
+violation raises :class:`~stlplan.errors.SpecError` naming the signal.
 """
 
 from __future__ import annotations
 
+import difflib
 import math
 from dataclasses import replace
 from typing import Callable, Sequence
@@ -61,26 +71,134 @@ from stlplan.errors import SpecError
 from stlplan.geometry import World, pair_clearance
 from stlplan.result import Trajectory
 from stlplan.scenario import BoxObstacle, CircleObstacle, Scenario
-from stlplan.stl.formula import Signal
+from stlplan.stl.formula import Formula, Signal, _fmt_num
+from stlplan.stl.parser import parse_with_positions
 
-__all__ = ["TraceContext", "BUILTIN_SIGNALS"]
+__all__ = ["TraceContext", "BUILTIN_SIGNALS", "BUILTIN_SIGNATURES", "check_signal", "check_spec"]
 
-#: Built-in signal names and their argument kinds ('r' robot name, 'f' number).
-BUILTIN_SIGNALS: dict[str, tuple[str, ...] | tuple[tuple[str, ...], ...]] = {
-    "x": ("r",),
-    "y": ("r",),
-    "theta": ("r",),
-    "speed": ("r",),
-    "dist_inf": ("r", "r"),
-    "dist2": ("r", "r"),
-    "clear": ("r", "r"),
-    "dist_goal": ("r",),
-    "reach": ("r", "f"),
-    "dist_obs": (("r",), ("r", "f")),
-    "dist_dyn": ("r",),
-    "in_box": ("r", "f", "f", "f", "f"),
-    "dist_point": ("r", "f", "f"),
+_R, _F = "r", "f"
+
+#: Built-in signals: every accepted argument list as ``((argument name, kind), ...)``,
+#: kind ``'r'`` a robot name, ``'f'`` a number.
+BUILTIN_SIGNATURES: dict[str, tuple[tuple[tuple[str, str], ...], ...]] = {
+    "x": ((("robot", _R),),),
+    "y": ((("robot", _R),),),
+    "theta": ((("robot", _R),),),
+    "speed": ((("robot", _R),),),
+    "dist_inf": ((("robot", _R), ("robot", _R)),),
+    "dist2": ((("robot", _R), ("robot", _R)),),
+    "clear": ((("robot", _R), ("robot", _R)),),
+    "dist_goal": ((("robot", _R),),),
+    "reach": ((("robot", _R), ("radius", _F)),),
+    "dist_obs": ((("robot", _R),), (("robot", _R), ("obstacle index", _F))),
+    "dist_dyn": ((("robot", _R),),),
+    "in_box": ((("robot", _R), ("xmin", _F), ("ymin", _F), ("xmax", _F), ("ymax", _F)),),
+    "dist_point": ((("robot", _R), ("px", _F), ("py", _F)),),
 }
+
+#: Built-in signal names and their argument kinds ('r' robot name, 'f' number); a
+#: signal with several accepted argument lists (``dist_obs``) has a tuple of them.
+BUILTIN_SIGNALS: dict[str, tuple[str, ...] | tuple[tuple[str, ...], ...]] = {
+    name: (tuple(k for _, k in forms[0]) if len(forms) == 1 else tuple(tuple(k for _, k in f) for f in forms))
+    for name, forms in BUILTIN_SIGNATURES.items()
+}
+
+_PAIRWISE = frozenset({"dist_inf", "dist2", "clear"})
+_MAX_LISTED = 8
+
+
+def _robot_list(names: list[str]) -> str:
+    shown = ", ".join(repr(n) for n in names[:_MAX_LISTED])
+    return shown + (f", ... ({len(names)} robots)" if len(names) > _MAX_LISTED else "")
+
+
+def check_signal(sig: Signal, scenario: Scenario) -> tuple:
+    """Check a built-in signal against the scenario; return its arguments.
+
+    The rules (one place for the scenario loader and :class:`TraceContext`):
+    the name is a built-in (:data:`BUILTIN_SIGNATURES`), the number of
+    arguments is one it takes, a robot argument is the name of a robot of
+    ``scenario`` and a number argument a number; ``dist_obs(r, k)`` takes an
+    integer ``k`` indexing ``scenario.obstacles``, ``in_box`` needs
+    ``xmin <= xmax`` and ``ymin <= ymax``, ``dist_dyn`` a scenario with moving
+    obstacles, and the pairwise signals two different robots.
+
+    Returns
+    -------
+    tuple
+        The arguments: robot names (``str``) and numbers (``float``).
+
+    Raises
+    ------
+    SpecError
+        Naming the signal, e.g. ``reach(r0) takes 2 arguments (robot, radius), got 1``
+        or ``inbox(r1, 4, 2.5, 6, 5.5): unknown signal 'inbox' (did you mean 'in_box'? built-ins: ...)``.
+    """
+    forms = BUILTIN_SIGNATURES.get(sig.name)
+    if forms is None:
+        close = difflib.get_close_matches(sig.name, BUILTIN_SIGNATURES, n=1)
+        hint = f"did you mean {close[0]!r}? " if close else ""
+        raise SpecError(f"{sig}: unknown signal {sig.name!r} ({hint}built-ins: {', '.join(sorted(BUILTIN_SIGNATURES))})")
+    form = next((f for f in forms if len(f) == len(sig.args)), None)
+    if form is None:
+        counts = " or ".join(str(len(f)) for f in forms)
+        noun = "argument" if counts == "1" else "arguments"
+        lists = " or ".join("(" + ", ".join(n for n, _ in f) + ")" for f in forms)
+        raise SpecError(f"{sig} takes {counts} {noun} {lists}, got {len(sig.args)}")
+    robots = [r.name for r in scenario.robots]
+    known = set(robots)
+    out = []
+    for j, ((what, kind), a) in enumerate(zip(form, sig.args), start=1):
+        if kind == _R:
+            if not isinstance(a, str):
+                raise SpecError(f"{sig}: argument {j} ({what}) must be a robot name, got the number {_fmt_num(a)}")
+            if a not in known:
+                raise SpecError(f"{sig}: unknown robot {a!r} (robots: {_robot_list(robots)})")
+            out.append(a)
+        else:
+            if isinstance(a, str):
+                raise SpecError(f"{sig}: argument {j} ({what}) must be a number, got the name {a!r}")
+            out.append(float(a))
+    if sig.name in _PAIRWISE and out[0] == out[1]:
+        raise SpecError(f"{sig}: the two robots must be different")
+    if sig.name == "dist_obs" and len(out) == 2:
+        k, n = out[1], len(scenario.obstacles)
+        if n == 0:
+            raise SpecError(f"{sig}: the scenario has no static obstacles (argument 2 is an obstacle index)")
+        if not (k.is_integer() and 0 <= k < n):
+            raise SpecError(f"{sig}: argument 2 (obstacle index) must be an integer in 0..{n - 1}, got {_fmt_num(k)}")
+    if sig.name == "dist_dyn" and not scenario.dynamic_obstacles:
+        raise SpecError(f"{sig}: the scenario has no moving obstacles")
+    if sig.name == "in_box" and not (out[1] <= out[3] and out[2] <= out[4]):
+        raise SpecError(f"{sig}: needs xmin <= xmax and ymin <= ymax")
+    return tuple(out)
+
+
+def check_spec(text: str, scenario: Scenario) -> Formula:
+    """Parse a spec and check every signal in it with :func:`check_signal`.
+
+    Returns
+    -------
+    Formula
+        ``parse(text)``.
+
+    Raises
+    ------
+    SpecError
+        A syntax error, or the first bad signal in the text, e.g.
+        ``spec: column 10: inbox(r1, 4, 2.5, 6, 5.5): unknown signal 'inbox' (...)``.
+    """
+    formula, sites = parse_with_positions(text)
+    seen: set[Signal] = set()
+    for site in sites:
+        if site.signal in seen:
+            continue
+        seen.add(site.signal)
+        try:
+            check_signal(site.signal, scenario)
+        except SpecError as e:
+            raise SpecError(f"spec: {site.where}: {e}") from None
+    return formula
 
 _GRID_TOL = 1e-9
 
@@ -172,34 +290,15 @@ class TraceContext:
         """Resampled positions of ``robot``: (n, 2)."""
         return self.positions[robot]
 
-    def _robot(self, sig: Signal, arg) -> str:
-        if not isinstance(arg, str):
-            raise SpecError(f"signal {sig}: expected a robot name, got the number {arg!r}")
-        if arg not in self._robots:
-            raise SpecError(f"signal {sig}: unknown robot {arg!r}")
-        if arg not in self._traj:
-            raise SpecError(f"signal {sig}: robot {arg!r} has no trajectory")
-        return arg
-
     def _check_args(self, sig: Signal) -> tuple:
-        kinds = BUILTIN_SIGNALS.get(sig.name)
-        if kinds is None:
-            raise SpecError(f"signal {sig}: unknown signal {sig.name!r} "
-                            f"(built-ins: {', '.join(sorted(BUILTIN_SIGNALS))})")
-        options = kinds if isinstance(kinds[0], tuple) else (kinds,)
-        match = next((o for o in options if len(o) == len(sig.args)), None)
-        if match is None:
-            want = " or ".join(str(len(o)) for o in options)
-            raise SpecError(f"signal {sig}: {sig.name} takes {want} argument(s), got {len(sig.args)}")
-        out = []
-        for kind, a in zip(match, sig.args):
-            if kind == "r":
-                out.append(self._robot(sig, a))
-            else:
-                if isinstance(a, str):
-                    raise SpecError(f"signal {sig}: expected a number, got {a!r}")
-                out.append(float(a))
-        return tuple(out)
+        try:
+            args = check_signal(sig, self.scenario)
+        except SpecError as e:
+            raise SpecError(f"signal {e}") from None
+        for kind, a in zip(next(f for f in BUILTIN_SIGNATURES[sig.name] if len(f) == len(args)), args):
+            if kind[1] == _R and a not in self._traj:
+                raise SpecError(f"signal {sig}: robot {a!r} has no trajectory")
+        return args
 
     # ------------------------------------------------------------------ resolve
     def resolve(self, sig: Signal) -> np.ndarray:
@@ -270,9 +369,7 @@ class TraceContext:
         if k is None:
             return np.minimum(w.bounds_clearance(P, rb.shape, rb.size), w.static_clearance(P, rb.shape, rb.size))
         obs = self.scenario.obstacles
-        if not float(k).is_integer() or not 0 <= k < len(obs):
-            raise SpecError(f"signal {sig}: obstacle index must be an integer in 0..{len(obs) - 1}, got {k:g}")
-        k = int(k)
+        k = int(k)  # an integer index of an obstacle (check_signal)
         # World packs boxes, then circles, then polygons: find obstacle k's column
         kinds = [0 if isinstance(o, BoxObstacle) else 1 if isinstance(o, CircleObstacle) else 2 for o in obs]
         order = sorted(range(len(obs)), key=lambda i: (kinds[i], i))
@@ -280,14 +377,10 @@ class TraceContext:
         return w.obstacle_distances(P, rb.shape)[:, col] - rb.size
 
     def _sig_dist_dyn(self, sig, r):
-        if not self.scenario.dynamic_obstacles:
-            raise SpecError(f"signal {sig}: the scenario has no moving obstacles")
         rb = self._robots[r]
         return self.world.dynamic_clearance(self.positions[r], self.times, rb.shape, rb.size)
 
     def _sig_in_box(self, sig, r, xmin, ymin, xmax, ymax):
-        if not (xmin <= xmax and ymin <= ymax):
-            raise SpecError(f"signal {sig}: needs xmin <= xmax and ymin <= ymax")
         P = self.positions[r]
         return np.minimum(np.minimum(P[:, 0] - xmin, xmax - P[:, 0]), np.minimum(P[:, 1] - ymin, ymax - P[:, 1]))
 
