@@ -18,13 +18,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import sys
 from concurrent.futures import ThreadPoolExecutor
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-
-from bench_multi import _warm_up, run_guarded  # noqa: E402
+from bench_multi import _warm_up, run_guarded
 
 
 def main(argv=None):

@@ -24,15 +24,12 @@ Run: ``python bench/bench_conflicts.py [--robots 50] [--steps 1000]``.
 import argparse
 import os
 import platform
-import sys
 import time
 
 import numpy as np
 
-sys.path.insert(0, os.path.abspath(os.path.join(os.path.dirname(__file__), "..")))
-
-from stlplan.conflicts import common_grid, detect_conflicts, stl_pair_conflicts  # noqa: E402
-from stlplan.scenario import Robot, Scenario  # noqa: E402
+from stlplan.conflicts import common_grid, detect_conflicts, stl_pair_conflicts
+from stlplan.scenario import Robot, Scenario
 
 
 def _scenario(n: int) -> Scenario:

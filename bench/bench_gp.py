@@ -10,20 +10,17 @@ Run: ``python bench/bench_gp.py`` (from the repository root or anywhere).
 
 import os
 import platform
-import sys
 import timeit
 import warnings
 
 import numpy as np
 
-sys.path.insert(0, os.path.abspath(os.path.join(os.path.dirname(__file__), "..")))
+from sklearn.exceptions import ConvergenceWarning
+from sklearn.gaussian_process import GaussianProcessRegressor
+from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
+from threadpoolctl import threadpool_info, threadpool_limits
 
-from sklearn.exceptions import ConvergenceWarning  # noqa: E402
-from sklearn.gaussian_process import GaussianProcessRegressor  # noqa: E402
-from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel  # noqa: E402
-from threadpoolctl import threadpool_info, threadpool_limits  # noqa: E402
-
-from stlplan.gp import GaussianProcess, SEARDKernel, fit_many, single_threaded_blas  # noqa: E402
+from stlplan.gp import GaussianProcess, SEARDKernel, fit_many, single_threaded_blas
 
 D = 2
 M = 200
