@@ -46,6 +46,35 @@ def _one_line(msg: str) -> str:
     return " ".join(str(msg).split()) or "(no message)"
 
 
+def _width(text: str) -> int:
+    """Terminal columns of ``text``: wide (CJK) characters take 2, combining marks 0."""
+    import unicodedata
+
+    return sum(0 if unicodedata.combining(ch) else 2 if unicodedata.east_asian_width(ch) in "WF" else 1
+               for ch in text)
+
+
+def _pad(text: str, width: int) -> str:
+    """``text`` left-aligned in ``width`` terminal columns (``f"{text:<{width}}"`` for any script)."""
+    return text + " " * max(0, width - _width(text))
+
+
+def _warnings_to_stderr(fn, *args, **kw):
+    """``fn(*args, **kw)``, its Python warnings (a name no font can draw, ...) printed as one line each."""
+    import warnings
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        out = fn(*args, **kw)
+    seen = set()
+    for w in caught:
+        msg = _one_line(w.message)
+        if msg not in seen:
+            seen.add(msg)
+            _warn(msg)
+    return out
+
+
 def _os_message(e: OSError) -> str:
     if e.filename is not None and e.strerror:
         return f"{e.filename}: {e.strerror}"
@@ -276,7 +305,10 @@ def cmd_scenario_show(args) -> int:
         for i, d in enumerate(sc.dynamic_obstacles):
             _out(f"  moving[{i}]  {d.shape.type}, {len(d.times)} waypoints, t in [{d.times[0]:g}, {d.times[-1]:g}] s")
     _out(f"  spec       {sc.spec if sc.spec is not None else '(default mission: safety and reachability)'}")
-    w = max(5, *(len(r.name) for r in sc.robots))
+    from .stl.formula import quote_string
+
+    shown = {r.name: r.name if r.name.isprintable() else quote_string(r.name) for r in sc.robots}  # one row each
+    w = max(5, *(_width(n) for n in shown.values()))
     _out(f"  {'robot':<{w}}  {'shape':<9} {'start':<22} {'goal':<16} {'dist[m]':>7}  dynamics")
     for r in sc.robots:
         st = f"({r.start[0]:.2f}, {r.start[1]:.2f}, {r.start[2]:.2f})"
@@ -285,7 +317,7 @@ def cmd_scenario_show(args) -> int:
         dyn = r.dynamics.model + f" v_max={r.dynamics.v_max:g}"
         if r.start_time:
             dyn += f", start_time={r.start_time:g}"
-        _out(f"  {r.name:<{w}}  {r.shape + ' ' + format(r.size, 'g'):<9} {st:<22} {go:<16} {dist:7.2f}  {dyn}")
+        _out(f"  {_pad(shown[r.name], w)}  {r.shape + ' ' + format(r.size, 'g'):<9} {st:<22} {go:<16} {dist:7.2f}  {dyn}")
     try:
         check_semantics(sc)
         _out("  checks     ok")
@@ -302,7 +334,8 @@ def cmd_plot(args) -> int:
     out = _check_output(args.output, (".png", ".pdf", ".svg", ".jpg", ".jpeg"))
     if res is not None and res.scenario and res.scenario != sc.name:
         _warn(f"result is for scenario {res.scenario!r}, plotting it on {sc.name!r}")
-    save_plan(sc, res, out, dpi=args.dpi, footprints=not args.no_footprints, footprint_every=args.footprint_every)
+    _warnings_to_stderr(save_plan, sc, res, out, dpi=args.dpi, footprints=not args.no_footprints,
+                        footprint_every=args.footprint_every)
     _out(f"wrote {out}")
     return EXIT_OK
 
@@ -321,7 +354,8 @@ def cmd_animate(args) -> int:
     out = _check_output(args.output, (".gif",))
     if res.scenario and res.scenario != sc.name:
         _warn(f"result is for scenario {res.scenario!r}, animating it on {sc.name!r}")
-    info = animate_plan(sc, res, out, fps=args.fps, speed=args.speed, max_frames=args.max_frames, dpi=args.dpi)
+    info = _warnings_to_stderr(animate_plan, sc, res, out, fps=args.fps, speed=args.speed,
+                               max_frames=args.max_frames, dpi=args.dpi)
     _out(f"wrote {out}: {info['frames']} frames, {info['frame_ms']} ms each, "
          f"{info['sim_duration_s']:.1f} s of plan")
     return EXIT_OK

@@ -11,6 +11,12 @@ fast; figures are made with :class:`matplotlib.figure.Figure` and an Agg
 canvas, never through pyplot, so no global backend state is touched.
 Files are written atomically (rendered in memory, then renamed into place).
 
+Robot and scenario names are drawn exactly as written: never read as
+mathtext (``$`` is a dollar sign), and in the default font with, for
+characters it lacks (``ロボット1``), the first installed fonts that have them
+(matplotlib's per-glyph fallback). A character no installed font has is
+drawn as an empty box and reported once, as a :class:`MissingGlyphWarning`.
+
 Examples
 --------
 >>> from stlplan.scenario import indoor_lab
@@ -23,7 +29,10 @@ Examples
 from __future__ import annotations
 
 import io
+import logging
 import math
+import warnings
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -33,12 +42,104 @@ from .result import Result
 from .scenario import BoxObstacle, CircleObstacle, Scenario
 
 __all__ = ["robot_colors", "draw_world", "plot_plan", "save_plan", "animate_plan", "check_result_matches",
-           "footprint_times"]
+           "footprint_times", "MissingGlyphWarning"]
 
 OBSTACLE_COLOR = "#b0307a"  # the paper's magenta obstacles
 MOVING_COLOR = "#4d4d4d"
 TIME_CMAP = "viridis"
 _FORMATS = {".png": "png", ".pdf": "pdf", ".svg": "svg", ".jpg": "jpg", ".jpeg": "jpg"}
+
+
+class MissingGlyphWarning(UserWarning):
+    """A name holds characters that no installed font can draw (drawn as empty boxes)."""
+
+
+# --------------------------------------------------------------------------- names in figures
+_CHARMAPS: dict[str, frozenset] = {}
+
+
+def _charmap(path: str) -> frozenset:
+    cm = _CHARMAPS.get(path)
+    if cm is None:
+        from matplotlib.ft2font import FT2Font
+
+        try:
+            cm = frozenset(chr(c) for c in FT2Font(path).get_charmap())
+        except Exception:  # an unreadable font file covers nothing
+            cm = frozenset()
+        _CHARMAPS[path] = cm
+    return cm
+
+
+def _name_families(texts, stacklevel: int = 3) -> list[str] | None:
+    """Font families (the default one, then fallbacks) that draw every character of ``texts``.
+
+    ``None`` when the default font has them all. Warns once
+    (:class:`MissingGlyphWarning`) about characters no installed font has.
+    """
+    from matplotlib import font_manager as fm
+
+    chars = {ch for t in texts for ch in t if ch.isprintable() and not ch.isspace()}
+    if all(ch < "\x7f" for ch in chars):
+        return None
+    default = fm.FontProperties()
+    need = chars - _charmap(fm.findfont(default))
+    if not need:
+        return None
+    families = list(default.get_family())
+    log = logging.getLogger("matplotlib.font_manager")
+    level = log.level
+    log.setLevel(logging.ERROR)  # (findfont logs a warning for a family without a normal weight)
+    try:
+        _fallbacks(fm, need, families)
+    finally:
+        log.setLevel(level)
+    if need:
+        shown = ", ".join(f"'{ch}' (U+{ord(ch):04X})" for ch in sorted(need)[:6])
+        warnings.warn(f"plot: no installed font has {shown}{', ...' if len(need) > 6 else ''}: drawn as empty "
+                      "boxes (install a font that has them, e.g. a Noto font)", MissingGlyphWarning,
+                      stacklevel=stacklevel)
+    return families
+
+
+def _fallbacks(fm, need: set, families: list) -> None:
+    """Append to ``families`` installed families that have characters of ``need`` (removed from it)."""
+    seen = set()
+    for entry in fm.fontManager.ttflist:
+        if not need:
+            break
+        if entry.name in seen or entry.name.startswith("Last Resort"):
+            continue  # (Last Resort has a placeholder box for every character, not the letters)
+        seen.add(entry.name)
+        try:  # the file matplotlib draws this family's normal weight and style from
+            path = fm.findfont(fm.FontProperties(family=entry.name), fallback_to_default=False)
+        except ValueError:
+            continue
+        have = need & _charmap(path)
+        if have:
+            families.append(entry.name)
+            need -= have
+
+
+def _font(families: list[str] | None, size: float):
+    from matplotlib.font_manager import FontProperties
+
+    return FontProperties(family=families, size=size)
+
+
+def _literal(text_artist, prop=None) -> None:
+    """Draw a text artist's string as written (no mathtext), in ``prop``."""
+    text_artist.set_parse_math(False)
+    if prop is not None:
+        text_artist.set_fontproperties(prop)
+
+
+@contextmanager
+def _quiet_glyphs():
+    """matplotlib's per-glyph warnings silenced: :func:`_name_families` already reported missing glyphs once."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=r"Glyph \d+ .*missing from font", category=UserWarning)
+        yield
 
 
 # --------------------------------------------------------------------------- helpers
@@ -241,6 +342,8 @@ def plot_plan(scenario: Scenario, result: Result | None = None, *, footprint_eve
 
     if result is not None:
         check_result_matches(scenario, result)
+    text = title if title is not None else _title(scenario, result)
+    families = _name_families([text] + ([r.name for r in scenario.robots] if scenario.n_robots <= 12 else []))
     fig = _new_figure(_figsize(scenario, width), dpi)
     ax = fig.add_subplot(1, 1, 1)
     draw_world(ax, scenario)
@@ -289,9 +392,12 @@ def plot_plan(scenario: Scenario, result: Result | None = None, *, footprint_eve
         if scenario.dynamic_obstacles:
             handles.append(Line2D([], [], color=MOVING_COLOR, linestyle="--", label="moving obstacle"))
         ncol = min(len(handles), 6)
-        ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=ncol, fontsize=8,
-                  frameon=False, handlelength=1.6)
-    ax.set_title(title if title is not None else _title(scenario, result), fontsize=10)
+        labels = [h.get_label() for h in handles]  # as written: a name may start with '_' or hold '$'
+        leg = ax.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=ncol,
+                        frameon=False, handlelength=1.6, prop=_font(families, 8))
+        for t in leg.get_texts():
+            _literal(t)
+    _literal(ax.set_title(text, fontsize=10), _font(families, 10))
     ax.grid(True, linewidth=0.3, alpha=0.5)
     return fig
 
@@ -310,7 +416,8 @@ def save_plan(scenario: Scenario, result: Result | None, path: str | Path, *, dp
         raise ValueError(f"{p}: unsupported figure format {p.suffix!r} (use .png, .pdf, .svg or .jpg)")
     fig = plot_plan(scenario, result, dpi=dpi, **kw)
     buf = io.BytesIO()
-    fig.savefig(buf, format=fmt, dpi=dpi, bbox_inches="tight")
+    with _quiet_glyphs():
+        fig.savefig(buf, format=fmt, dpi=dpi, bbox_inches="tight")
     _write_atomic(p, buf.getvalue())
     return p
 
@@ -332,8 +439,6 @@ def animate_plan(scenario: Scenario, result: Result, path: str | Path, *, fps: f
     dict
         ``frames``, ``frame_ms``, ``sim_duration_s``, ``path``.
     """
-    from PIL import Image
-
     if not result.trajectories:
         raise ResultError(f"result has no trajectories to animate (status {result.status.value})")
     if not fps > 0 or not speed > 0:
@@ -363,9 +468,16 @@ def animate_plan(scenario: Scenario, result: Result, path: str | Path, *, fps: f
     for tr in result.trajectories:  # the whole plan, faint, for context
         ax.plot(tr.x, tr.y, color=color_of[tr.robot], linewidth=1.0, alpha=0.25, zorder=3)
     total = result.metrics.get("path_length_total")
-    ax.set_title(f"{scenario.name} | {result.planner or '?'} | {result.status.value}"
-                 + (f" | {float(total):.2f} m" if total is not None else ""), fontsize=9, loc="left")
-    fig.tight_layout()
+    text = (f"{scenario.name} | {result.planner or '?'} | {result.status.value}"
+            + (f" | {float(total):.2f} m" if total is not None else ""))
+    _literal(ax.set_title(text, fontsize=9, loc="left"), _font(_name_families([text]), 9))
+    with _quiet_glyphs():
+        fig.tight_layout()
+        return _animate_frames(fig, ax, scenario, result, p, times, frame_ms, hold_s, color_of, T)
+
+
+def _animate_frames(fig, ax, scenario, result, p, times, frame_ms, hold_s, color_of, T) -> dict:
+    from PIL import Image
 
     # every moving thing lives in one of a few collections, updated in place and blitted
     from matplotlib.collections import LineCollection, PolyCollection

@@ -172,6 +172,23 @@ def test_scenario_show(capsys, files):
     assert rc == 2
 
 
+def test_scenario_show_table_with_any_robot_names(capsys, tmp_path):
+    """Names as written, columns aligned in terminal cells (wide CJK letters), one row per robot."""
+    from stlplan.cli import _pad, _width
+
+    assert _width("ロボット1") == 9 and _width("amr-01") == 6 and _width("e\u0301") == 1
+    assert _pad("ロボット1", 12) == "ロボット1   "
+    names = ["amr-01", "ロボット1", "tab\there", "Turtle Bot 3"]
+    doc = tiny_doc(bounds=[-1.0, -1.0, 2.0, 5.0], robots=[
+        {"name": n, "start": [0.0, 1.2 * i, 0.0], "goal": [1.0, 1.2 * i], "size": 0.15} for i, n in enumerate(names)])
+    (tmp_path / "s.json").write_text(json.dumps(doc))
+    rc, out, _ = run(capsys, "scenario", "show", tmp_path / "s.json")
+    assert rc == 0
+    rows = [ln for ln in out.splitlines() if "box 0.15" in ln]
+    assert [ln[2:].split("  ")[0] for ln in rows] == ["amr-01", "ロボット1", '"tab\\there"', "Turtle Bot 3"]
+    assert len({_width(ln[:ln.index("box 0.15")]) for ln in rows}) == 1
+
+
 # --------------------------------------------------------------------------- planners, solve
 def test_planners_table(capsys, fake_planners):
     rc, out, _ = run(capsys, "planners")

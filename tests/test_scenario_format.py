@@ -486,7 +486,10 @@ def mutated_documents(draw):
             parent.append(copy.deepcopy(parent[key]))
         elif op == "scale" and isinstance(parent[key], (int, float)) and not isinstance(parent[key], bool):
             f = draw(st.sampled_from([-1, 0, 1e300, 1e-300, "huge int"]))
-            parent[key] = 10**400 if f == "huge int" else parent[key] * f
+            try:
+                parent[key] = 10**400 if f == "huge int" else parent[key] * f
+            except OverflowError:  # a huge int (an earlier mutation) times a float
+                parent[key] = 10**400
     return doc
 
 

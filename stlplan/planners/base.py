@@ -376,13 +376,23 @@ def trajectory_metrics(scenario: Scenario, trajectories: list[Trajectory]) -> di
 
 
 def finish_result(scenario: Scenario, res: Result) -> Result:
-    """Fill the metrics of a solved result (robustness of the mission included)."""
+    """Fill the metrics of a solved result (robustness of the mission included).
+
+    A plan whose mission robustness cannot be computed (a spec the signals
+    cannot evaluate, e.g. an unknown signal in a scenario built in code,
+    which skipped the loader's check) is not a solution: the result becomes
+    ``error``, without trajectories, the reason in its message.
+    """
+    before = dict(res.metrics)
     res.metrics.update(trajectory_metrics(scenario, res.trajectories))
     try:
         from ..stl.mission import mission_robustness
 
         res.metrics["robustness"] = float(mission_robustness(scenario, res.trajectories))
     except StlplanError as e:
-        res.metrics["robustness"] = None
-        res.message = (res.message + "; " if res.message else "") + f"robustness not computed: {e}"
+        res.status = Status.ERROR
+        res.trajectories = []  # only a solved result carries trajectories
+        res.metrics = before
+        res.message = (res.message + "; " if res.message else "") + \
+            f"the plan's mission robustness cannot be computed, so it is not a solution: {e}"
     return res
