@@ -3,8 +3,8 @@
 Solves a 50-robot cross-hall with STL-KCBS (no shortening pass), records the
 inputs of the leads built in cBOT calls under at least 30 moving constraints
 (the crowded calls that dominate the search), then builds every recorded
-lead again twice: with ``SpaceTimeLead.build`` (stlplan._lead_kernel) and
-with the numpy version of the same sweeps and walks (tests/lead_reference.py,
+lead again twice: with ``SpaceTimeLead.build`` (stlplan.kernels.lead) and
+with the numpy version of the same sweeps and walks (stlplan.guide_reference,
 the library's first implementation), each from empty caches, in the calls'
 order (so later leads of a constraint set reuse its grid, as in the
 planner). Checks that both give the same leads and prints ms per lead.
@@ -15,20 +15,15 @@ Usage: ``python bench/bench_leads.py [--env cross-hall] [--n 50] [--seed 0] [--m
 from __future__ import annotations
 
 import argparse
-import os
-import sys
 import time
 
 import numpy as np
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tests"))
-
-import lead_reference as ref  # noqa: E402
-
-from stlplan import guide  # noqa: E402
-from stlplan.envs import make_env  # noqa: E402
-from stlplan.gp import single_threaded_blas  # noqa: E402
-from stlplan.planners import make_planner, warm_up  # noqa: E402
+from stlplan import guide
+from stlplan import guide_reference as ref
+from stlplan.envs import make_env
+from stlplan.gp import single_threaded_blas
+from stlplan.planners import make_planner, warm_up
 
 
 def main(argv=None):
@@ -79,4 +74,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    raise SystemExit(main())

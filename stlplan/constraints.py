@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import _clearance_kernel as _ck
+from . import kernels
 from .geometry import pair_clearance
 from .stl.formula import Always, Predicate, Signal
 
@@ -136,15 +136,15 @@ class ConstraintSet:
         if dt is not None and self.items and len(t):
             k = np.rint(t / dt)
             if np.all(np.abs(k * dt - t) < 1e-7) and k[0] >= 0:
-                k = k.astype(np.intp)
+                k = k.astype(np.int64)
                 out = np.full(P.shape[:2], np.inf)
                 Pc = np.ascontiguousarray(P)
                 for shp, sz, margin, Q, act in self._stack(dt, int(k[-1])):
                     # compiled (the numpy form: min over c of pair_clearance(P, Q[c, k]) - margin[c] where
                     # act[c, k], which the tests compare it with)
-                    code = _ck.pair_code(shape, shp)
-                    s_i, s_j = (sz, size) if code == _ck.BOX_DISC and shape != "box" else (size, sz)
-                    _ck.grid_clearance(Pc, k, Q, act, margin, code, float(s_i), float(s_j), out)
+                    code = kernels.pair_code(shape, shp)
+                    s_i, s_j = (sz, size) if code == kernels.BOX_DISC and shape != "box" else (size, sz)
+                    kernels.grid_clearance(Pc, k, Q, act, margin, code, float(s_i), float(s_j), out)
                 return out
         out = np.full(P.shape[:2], np.inf)
         for c in self.items:

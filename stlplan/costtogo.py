@@ -7,7 +7,7 @@ the robot's footprint, computed once per (scenario, goal, footprint) on a grid
 with a 16-neighbour Dijkstra (moves (1,0), (1,1), (1,2) and their symmetries,
 so in free space it overestimates Euclidean distance by at most 2.8 %) and
 queried with bilinear interpolation. The Dijkstra runs compiled on the grid
-itself (:func:`grid_distances`, numba); :func:`grid_distances_scipy`, the
+itself (:func:`grid_distances`, compiled); :func:`grid_distances_scipy`, the
 same search as a sparse graph for scipy, is its reference (equal to the
 last bit in the tests) and cost about 3x more on the indoor lab. Cells blocked for the footprint carry
 the value of the nearest free cell plus the distance to it, so the field is
@@ -29,6 +29,7 @@ import math
 
 import numpy as np
 
+from . import kernels
 from .geometry import World
 from .scenario import Robot, Scenario
 
@@ -109,25 +110,13 @@ def grid_distances_scipy(free: np.ndarray, h: float, seeds: np.ndarray, d0: np.n
     return dijkstra(G, directed=False, indices=src)[:-1].reshape(nx, ny)
 
 
-_DIJKSTRA = None
-
-
 def grid_distances(free: np.ndarray, h: float, seeds: np.ndarray, d0: np.ndarray) -> np.ndarray:
     """:func:`grid_distances_scipy`, computed by a compiled Dijkstra on the grid itself
-    (:mod:`stlplan._dijkstra`, numba; no sparse graph is built): the indoor lab's fields cost about a
+    (:mod:`stlplan.kernels.dijkstra`; no sparse graph is built): the indoor lab's fields cost about a
     third of scipy's."""
-    global _DIJKSTRA
-    if _DIJKSTRA is None:
-        try:
-            from ._dijkstra import kernel
-        except ImportError:  # pragma: no cover - numba is a declared dependency
-            kernel = False
-        _DIJKSTRA = kernel
-    if _DIJKSTRA is False:  # pragma: no cover
-        return grid_distances_scipy(free, h, seeds, d0)
     seeds = np.asarray(seeds, np.int64).reshape(-1, 2)
-    return _DIJKSTRA(np.ascontiguousarray(free, bool), float(h), seeds[:, 0].copy(), seeds[:, 1].copy(),
-                     np.asarray(d0, float).copy())
+    return kernels.grid_dijkstra(np.ascontiguousarray(free, bool), float(h), seeds[:, 0].copy(), seeds[:, 1].copy(),
+                                 np.array(d0, dtype=float).reshape(-1))
 
 
 class CostToGo:

@@ -18,6 +18,7 @@ import math
 
 import numpy as np
 
+from . import kernels
 from .scenario import Robot, SingleIntegrator, Unicycle
 
 __all__ = ["rk4_step", "rollout_commands", "accel_toward", "rollout_single_integrator", "steer_to", "unicycle_stand_in",
@@ -82,59 +83,8 @@ def _rollout_numpy(S, cmd, steps, h, lim):
     return out
 
 
-def _make_numba_rollout():
-    try:
-        import numba
-    except ImportError:  # pragma: no cover - numba is a declared dependency
-        return None
-
-    @numba.njit(cache=True, fastmath=False, nogil=True)
-    def kernel(S0, cmd, steps, h, vmin, vmax, wmax, amax, almax):  # pragma: no cover - compiled
-        B = cmd.shape[0]
-        out = np.empty((B, steps + 1, 5))
-        h2 = 0.5 * h
-        one = S0.shape[0] == 1  # one start state for every command
-        for b in range(B):
-            r = 0 if one else b
-            x, y, th, v, w = S0[r, 0], S0[r, 1], S0[r, 2], S0[r, 3], S0[r, 4]
-            cv = min(max(cmd[b, 0], vmin), vmax)
-            cw = min(max(cmd[b, 1], -wmax), wmax)
-            out[b, 0, 0] = x
-            out[b, 0, 1] = y
-            out[b, 0, 2] = th
-            out[b, 0, 3] = v
-            out[b, 0, 4] = w
-            for k in range(steps):
-                a = min(max((cv - v) / h, -amax), amax)
-                al = min(max((cw - w) / h, -almax), almax)
-                v2 = v + h2 * a
-                w2 = w + h2 * al
-                v4 = v + h * a
-                w4 = w + h * al
-                th2a = th + h2 * w
-                th2b = th + h2 * w2
-                th4 = th + h * w2
-                x = x + h / 6.0 * (v * np.cos(th) + 2 * v2 * np.cos(th2a) + 2 * v2 * np.cos(th2b) + v4 * np.cos(th4))
-                y = y + h / 6.0 * (v * np.sin(th) + 2 * v2 * np.sin(th2a) + 2 * v2 * np.sin(th2b) + v4 * np.sin(th4))
-                th = th + h / 6.0 * (w + 4 * w2 + w4)
-                v = min(max(v4, vmin), vmax)
-                w = min(max(w4, -wmax), wmax)
-                out[b, k + 1, 0] = x
-                out[b, k + 1, 1] = y
-                out[b, k + 1, 2] = th
-                out[b, k + 1, 3] = v
-                out[b, k + 1, 4] = w
-        return out
-
-    return kernel
-
-
-_NUMBA_ROLLOUT = None
-_NUMBA_TRIED = False
-
-
 def rollout_commands(S0: np.ndarray, cmd: np.ndarray, steps: int, h: float, lim: Unicycle,
-                     *, backend: str = "auto") -> np.ndarray:
+                     *, backend: str = "compiled") -> np.ndarray:
     """Roll out constant velocity commands with bounded acceleration.
 
     Parameters
@@ -144,26 +94,24 @@ def rollout_commands(S0: np.ndarray, cmd: np.ndarray, steps: int, h: float, lim:
     steps : number of steps of length ``h``.
     lim : the robot's :class:`~stlplan.scenario.Unicycle` limits.
 
-    backend : 'auto' (numba when available, ~10x faster on small batches) or 'numpy'.
+    backend : ``"compiled"`` (:func:`stlplan.kernels.rollout`, ~10x faster on small batches) or
+        ``"numpy"`` (the reference).
 
     Returns
     -------
     (B, steps + 1, 5) states, the first being ``S0``.
     """
-    global _NUMBA_ROLLOUT, _NUMBA_TRIED
     cmd = np.ascontiguousarray(cmd, dtype=float).reshape(-1, 2)
     B = len(cmd)
     S = np.ascontiguousarray(S0, dtype=float).reshape(-1, STATE_DIM)
     if len(S) not in (1, B):
         raise ValueError(f"S0 must hold one state or one per command ({B}), got {len(S)}")
+    if backend == "compiled":
+        # the kernel clips the commands to the velocity limits and broadcasts one start state itself
+        return kernels.rollout(S, cmd, int(steps), float(h), float(lim.v_min), float(lim.v_max),
+                               float(lim.omega_max), float(lim.a_max), float(lim.alpha_max))
     if backend != "numpy":
-        if not _NUMBA_TRIED:
-            _NUMBA_TRIED = True
-            _NUMBA_ROLLOUT = _make_numba_rollout()
-        if _NUMBA_ROLLOUT is not None:
-            # the kernel clips the commands to the velocity limits and broadcasts one start state itself
-            return _NUMBA_ROLLOUT(S, cmd, int(steps), float(h), float(lim.v_min), float(lim.v_max),
-                                  float(lim.omega_max), float(lim.a_max), float(lim.alpha_max))
+        raise ValueError(f"backend must be 'compiled' or 'numpy', got {backend!r}")
     S = np.broadcast_to(S, (B, STATE_DIM)).copy()
     cmd = np.stack([np.clip(cmd[:, 0], lim.v_min, lim.v_max), np.clip(cmd[:, 1], -lim.omega_max, lim.omega_max)], 1)
     return _rollout_numpy(S, cmd, steps, h, lim)

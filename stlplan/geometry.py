@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 
-from . import _clearance_kernel as _ck
+from . import kernels
 from .scenario import BoxObstacle, CircleObstacle, PolygonObstacle, Scenario
 
 __all__ = [
@@ -278,7 +278,7 @@ class World:
         # boxes, discs and the bounds in one compiled loop (the same formulas as bounds_clearance and
         # static_clearance, which stay the reference); polygons through shapely/numpy
         P = np.ascontiguousarray(P, dtype=float).reshape(-1, 2)
-        c = _ck.static_clearance(P, self.box_lo, self.box_hi, self.circ_c, self.circ_r, shape == "box", float(size),
+        c = kernels.static_clearance(P, self.box_lo, self.box_hi, self.circ_c, self.circ_r, shape == "box", float(size),
                                  self.bounds, math.inf if cap is None else float(cap))
         if self.polys and len(P):
             # polygons farther than the cap cannot lower a capped value

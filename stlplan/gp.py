@@ -43,11 +43,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import lapack
-from scipy.optimize import minimize
 from scipy.special import ndtr
 
-from stlplan import _gp_kernel as _gpk
+from stlplan import kernels
 from stlplan.errors import SolverError
 
 __all__ = [
@@ -135,12 +133,12 @@ def _default_theta(d):
 
 
 def _bfgs_theta(X, Yn, theta0, bounds, max_iter, optimize_noise):
-    """:func:`stlplan._gp_kernel.optimize_theta` on contiguous data with the optimizers' shared budget
+    """:func:`stlplan.kernels.gp.optimize_theta` on contiguous data with the optimizers' shared budget
     (``3 * max_iter + 2`` evaluations, as L-BFGS-B's ``maxfun`` here): ``(theta, evaluations, ok)``;
     ``ok`` False when the start's covariance needs jitter."""
     d = X.shape[1]
     out = np.empty(d + 2)
-    evals, ok = _gpk.optimize_theta(np.ascontiguousarray(X), np.ascontiguousarray(Yn), np.array(theta0, dtype=float),
+    evals, ok = kernels.optimize_theta(np.ascontiguousarray(X), np.ascontiguousarray(Yn), np.array(theta0, dtype=float),
                                     np.ascontiguousarray(bounds[:, 0]), np.ascontiguousarray(bounds[:, 1]),
                                     d + 2 if optimize_noise else d + 1, max_iter, 3 * max_iter + 2, out)
     return out, int(evals), ok
@@ -158,6 +156,8 @@ def _cholesky(K):
     Returns ``(L, jitter)``; ``K`` is not modified.  Raises SolverError when
     even the largest jitter fails.
     """
+    from scipy.linalg import lapack  # (imported on first use: ~0.2 s that most plans never need)
+
     L, info = lapack.dpotrf(K, lower=1, clean=1)
     if info == 0:
         return L, 0.0
@@ -444,6 +444,8 @@ class GaussianProcess:
         L, jitter = _cholesky(K)
         Linv = None
         Yn = self._Yn
+        from scipy.linalg import lapack
+
         alpha, _ = lapack.dpotrs(L, Yn, lower=1)
         q = Yn.shape[1]
         lml = (
@@ -467,6 +469,8 @@ class GaussianProcess:
     def _finish(self, theta, core):
         lml, _, L, alpha, jitter, Linv = core
         if Linv is None:
+            from scipy.linalg import lapack
+
             Linv, _ = lapack.dtrtri(L, lower=1)
         d = self._d
         self.theta_ = theta
@@ -516,7 +520,7 @@ class GaussianProcess:
             ``"lbfgs"``: at most ``max_iter`` L-BFGS-B iterations (scipy) on
             the negative LML with its analytic gradient, within ``bounds``.
             ``"bfgs"``: the same budget of compiled quasi-Newton iterations
-            (:func:`stlplan._gp_kernel.optimize_theta`: BFGS steps projected
+            (:func:`stlplan.kernels.gp.optimize_theta`: BFGS steps projected
             onto the bounds, a backtracking and extrapolating line search),
             about 10x cheaper on cBOT's ~10-point windows and as good there
             (bench/RESULTS.md, section 10); L-BFGS-B, whose first step
@@ -577,7 +581,7 @@ class GaussianProcess:
         return self
 
     def _fit_bfgs(self, theta0, bounds, max_iter, optimize_noise):
-        """Compiled quasi-Newton steps (:func:`stlplan._gp_kernel.optimize_theta`); scipy's
+        """Compiled quasi-Newton steps (:func:`stlplan.kernels.gp.optimize_theta`); scipy's
         L-BFGS-B (:meth:`_fit_lbfgs`) when the start's covariance needs jitter."""
         theta, evals, ok = _bfgs_theta(self.X_train_, self._Yn, theta0, bounds, max_iter, optimize_noise)
         if not ok:
@@ -603,6 +607,8 @@ class GaussianProcess:
             if f < best[0]:
                 best[0], best[1], best[2] = f, th, core
             return f, -core[1][:nfree]
+
+        from scipy.optimize import minimize  # (imported on first use: ~0.2 s)
 
         minimize(
             fun,
@@ -796,7 +802,7 @@ def fit_many(
         if thetas.shape != (q, d + 2):
             raise ValueError(f"thetas must have shape ({q}, {d + 2}) or ({d + 2},), got {thetas.shape}")
     if optimize in (None, "bfgs") and normalize_y and not share_hyperparameters and not include_noise:
-        # one GP per output, compiled (stlplan._gp_kernel): the hyperparameter steps of
+        # one GP per output, compiled (stlplan.kernels.gp): the hyperparameter steps of
         # GaussianProcess.fit(optimize="bfgs"), then the fit-and-predict at the hyperparameters, the
         # same formulas as GaussianProcess.fit/predict (tests compare them); the reference path below
         # when a covariance needs jitter
@@ -822,7 +828,7 @@ def fit_many(
         if ok:
             mean = np.empty((Xs.shape[0], q))
             std = np.empty((Xs.shape[0], q))
-            if _gpk.fit_predict(Xc, Yn, y_mean, y_std, np.ascontiguousarray(Xs), th, mean, std):
+            if kernels.fit_predict(Xc, Yn, y_mean, y_std, np.ascontiguousarray(Xs), th, mean, std):
                 return mean, std, th
     kw = dict(optimize=optimize, max_iter=max_iter, optimize_noise=optimize_noise, bounds=bounds, grid=grid)
     if share_hyperparameters:

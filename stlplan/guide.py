@@ -22,7 +22,7 @@ layers, each step picks the predecessor cell with the smallest cost-to-go to
 the goal (so the lead advances as early as it can and waits where it must).
 Layers are bit sets (each grid row packed into 64-bit words, so a move in
 one direction is a row offset and a one-bit shift) swept by compiled
-kernels (:mod:`stlplan._lead_kernel`, numba); the blocked cells of a layer
+kernels (:mod:`stlplan.kernels.lead`); the blocked cells of a layer
 are painted once per constraint set, the first time a sweep needs them.
 
 That walk gives the *early* lead: it advances wherever it can, and when an
@@ -61,6 +61,7 @@ import math
 
 import numpy as np
 
+from . import kernels
 from .constraints import ConstraintSet
 from .costtogo import CostToGo, _free_mask
 from .scenario import Robot, Scenario
@@ -179,11 +180,6 @@ def _setup(scenario, robot, cons, p0, t0, field, need, v_max, margin, h, tau, ho
 _STEPS = [(di, dj) for di in (-1, 0, 1) for dj in (-1, 0, 1)]  # step s = 3 (di + 1) + (dj + 1); 4: stay
 
 
-def _kernel():
-    from . import _lead_kernel  # numba: imported on first use (stlplan._dijkstra's reason)
-    return _lead_kernel
-
-
 def _shift(di: int, dj: int, nx: int, ny: int):
     """(src, dst): the slices of an (nx, ny) grid such that ``dst`` is ``src`` moved by step (di, dj)."""
     src = (slice(max(0, -di), nx - max(0, di)), slice(max(0, -dj), ny - max(0, dj)))
@@ -197,7 +193,7 @@ _NO_ALLOW = np.zeros((9, 1, 1), np.uint64)
 def _shortest_walk(layers: np.ndarray, start, goal, allow=None, *, ny: int) -> np.ndarray:
     """A walk (one cell per layer) from ``start`` in the first layer to ``goal`` in the last with the fewest moves.
 
-    ``layers``: bit-packed (n, nx, W) (:func:`stlplan._lead_kernel.pack` of (n, nx, ny)); ``allow``: packed
+    ``layers``: bit-packed (n, nx, W) (:func:`stlplan.kernels.pack` of (n, nx, ny)); ``allow``: packed
     (9, nx, W) per step, or None. A move goes to one of the 8 neighbours (one cell, inf-norm) and costs 1;
     staying costs 0; every cell of the walk lies in its layer's set. The tube (cells of each layer that
     reach the goal in time) comes from a backward sweep of the bit sets; the number of moves to go is then a
@@ -205,9 +201,9 @@ def _shortest_walk(layers: np.ndarray, start, goal, allow=None, *, ny: int) -> n
     included), an allowed one (``allow``) that keeps the last direction, else the first allowed one of
     ``_STEPS``, else any."""
     n = len(layers)
-    path = np.empty((n, 2), np.intp)
-    _kernel().shortest_walk(layers, n, ny, start[0], start[1], goal[0], goal[1],
-                            _NO_ALLOW if allow is None else allow, allow is not None, path)
+    path = np.empty((n, 2), np.int64)
+    kernels.lead_shortest_walk(layers, n, int(ny), int(start[0]), int(start[1]), int(goal[0]), int(goal[1]),
+                               _NO_ALLOW if allow is None else allow, allow is not None, path)
     return path
 
 
@@ -236,15 +232,15 @@ class _LayerGrid:
             if scenario.obstacles else _bounds_free(self.gx, self.gy, (xmin, ymin, xmax, ymax),
                                                     robot.size + scenario.epsilon + margin)
         X, Y = np.meshgrid(self.gx, self.gy, indexing="ij")
-        self.F = field(np.stack([X, Y], axis=-1))
+        self.F = np.ascontiguousarray(field(np.stack([X, Y], axis=-1)), dtype=float)
         self.M = int(math.floor(horizon / tau + 1e-9))
-        self.freeP = _kernel().pack(self.free)
+        self.freeP = kernels.pack(self.free)
         self._t_park = None
         self._blocked = None  # packed blocked cells per layer, painted by the sweeps as they need them
         self._have = np.zeros(1, bool)
         items = cons.items
         self.items = bool(items)
-        self.ilo = self.ihi = self.jlo = self.jhi = np.zeros((1, 1), np.intp)
+        self.ilo = self.ihi = self.jlo = self.jhi = np.zeros((1, 1), np.int64)
         self.act = np.zeros((1, 1), bool)
         if items:
             tl = tau * np.arange(self.M + 1)
@@ -255,10 +251,10 @@ class _LayerGrid:
             w = (robot.size + np.array([c.size for c in items]) + np.array([c.margin for c in items])
                  + need + 0.5 * v_max * tau)[:, None]
             # cell index ranges (inclusive) of each box, (C, M+1)
-            self.ilo = np.clip(np.ceil((Q[..., 0] - w - xmin) / h - 0.5), 0, nx).astype(np.intp)
-            self.ihi = np.clip(np.floor((Q[..., 0] + w - xmin) / h - 0.5), -1, nx - 1).astype(np.intp)
-            self.jlo = np.clip(np.ceil((Q[..., 1] - w - ymin) / h - 0.5), 0, ny).astype(np.intp)
-            self.jhi = np.clip(np.floor((Q[..., 1] + w - ymin) / h - 0.5), -1, ny - 1).astype(np.intp)
+            self.ilo = np.clip(np.ceil((Q[..., 0] - w - xmin) / h - 0.5), 0, nx).astype(np.int64)
+            self.ihi = np.clip(np.floor((Q[..., 0] + w - xmin) / h - 0.5), -1, nx - 1).astype(np.int64)
+            self.jlo = np.clip(np.ceil((Q[..., 1] - w - ymin) / h - 0.5), 0, ny).astype(np.int64)
+            self.jhi = np.clip(np.floor((Q[..., 1] + w - ymin) / h - 0.5), -1, ny - 1).astype(np.int64)
             self.act = act & (self.ihi >= self.ilo) & (self.jhi >= self.jlo)
 
     def sweep(self, start, goal, m0: int, M: int, hold: float, t_park: float, allow=None, extra: int = 0):
@@ -268,26 +264,26 @@ class _LayerGrid:
         layer: the previous one grown by a move (a step s only from the cells of ``allow[s]``, if given),
         minus the static and the blocked cells; while holding (up to ``hold`` s), the start cell only,
         unless it is blocked."""
-        K = _kernel()
         tau = self.tau
         m_hold = m0 + int(math.floor(hold / tau + 1e-9))
         layers = np.empty((max(1, M - m0 + 1),) + self.freeP.shape, np.uint64)
         if self.items and self._blocked is None:
             self._blocked = np.empty((self.M + 1,) + self.freeP.shape, np.uint64)
             self._have = np.zeros(self.M + 1, bool)
-        n = K.sweep(self.freeP, _NO_ALLOW if allow is None else allow, allow is not None,
-                    self._blocked if self.items else _NO_ALLOW, self._have, self.ilo, self.ihi, self.jlo,
-                    self.jhi, self.act, self.items, start[0], start[1], goal[0], goal[1], m0, M, m_hold,
-                    float(tau), float(t_park), int(extra), layers)
+        n = kernels.lead_sweep(self.freeP, _NO_ALLOW if allow is None else allow, allow is not None,
+                               self._blocked if self.items else _NO_ALLOW, self._have, self.ilo, self.ihi,
+                               self.jlo, self.jhi, self.act, self.items, int(start[0]), int(start[1]),
+                               int(goal[0]), int(goal[1]), int(m0), int(M), int(m_hold), float(tau),
+                               float(t_park), int(extra), layers)
         return layers[:n] if n else None
 
     def walk_back(self, layers, goal, allow=None) -> np.ndarray:
         """From the goal in the last layer back to the first, each step to the predecessor (3 x 3, staying
         included, the step allowed by ``allow``) with the smallest cost-to-go; ties: stay."""
         n = len(layers)
-        path = np.empty((n, 2), np.intp)
-        _kernel().walk_back(layers, n, goal[0], goal[1], self.F, float(self.h),
-                            _NO_ALLOW if allow is None else allow, allow is not None, path)
+        path = np.empty((n, 2), np.int64)
+        kernels.lead_walk_back(layers, n, int(goal[0]), int(goal[1]), self.F, float(self.h),
+                               _NO_ALLOW if allow is None else allow, allow is not None, path)
         return path
 
     def allow(self, retreat: float):
@@ -306,7 +302,7 @@ class _LayerGrid:
                     A[s] = False
                     src, dst = _shift(di, dj, nx, ny)
                     A[s][src] = F[dst] <= F[src] + retreat
-            A = cache[retreat] = _kernel().pack(A)
+            A = cache[retreat] = kernels.pack(A)
         return A
 
     def points(self, path: np.ndarray, p0, t0: float, m0: int):

@@ -307,24 +307,117 @@ def test_compiled_grid_dijkstra_matches_scipy(seed):
     assert np.allclose(np.nan_to_num(a, posinf=-1), np.nan_to_num(b, posinf=-1), rtol=0, atol=1e-12)
 
 
-def test_warm_up_compiles_the_kernels_even_from_a_cold_cache(tmp_path):  # and the lead's (3.5 s cold)
-    # a first compile of the cost-to-go kernel once ate warm_up's tiny plan's deadline, so the rollout kernel
-    # compiled inside the first timed solve instead (the demo's first run: 0.8 s)
+def _kernel_calls():
+    """One call of every kernel on fixed inputs: name -> outputs (arrays written in place included)."""
+    from stlplan import kernels
+    from stlplan.kernels import pack
+
+    rng = np.random.default_rng(7)
+    out = {}
+    P = rng.uniform(0, 10, (40, 2))
+    lo = rng.uniform(0, 9, (6, 2))
+    out["static_clearance"] = kernels.static_clearance(P, lo, lo + 1.0, rng.uniform(0, 10, (3, 2)),
+                                                       rng.uniform(0.2, 1, 3), True, 0.2, np.array([0, 0, 10, 10.0]), 5.0)
+    g = np.full((3, 8), np.inf)
+    kernels.grid_clearance(rng.uniform(0, 10, (3, 8, 2)), np.arange(8, dtype=np.int64), rng.uniform(0, 10, (4, 9, 2)),
+                           rng.random((4, 9)) > 0.3, np.zeros(4), 2, 0.2, 0.3, g)
+    out["grid_clearance"] = g
+    X = kernels.rollout(np.array([[1.0, 1.0, 0.3, 0.2, 0.0]]), rng.uniform(-1, 1, (5, 2)), 20, 0.1, 0.0, 1.0, 0.7, 0.5, 2.0)
+    out["rollout"] = X
+    out["window_objective"] = kernels.window_objective(X, rng.uniform(-1, 1, (5, 2)), rng.uniform(0, 9, (11, 11)), 0.0,
+                                                       0.0, 1.0, 11, 11, False, 8.0, 8.0, 0.5, 0.5, 0.5, 0.02, 2.0,
+                                                       3.0, 3.0)
+    Z = rng.uniform(-1, 1, (9, 2))
+    Yn = rng.normal(size=(9, 2))
+    mean, std = np.empty((30, 2)), np.empty((30, 2))
+    th = np.tile(np.log([0.6, 0.6, 1.0, 1e-4]), (2, 1))
+    assert kernels.fit_predict(Z, Yn, np.zeros(2), np.ones(2), rng.uniform(-1, 1, (30, 2)), th, mean, std)
+    out["fit_predict"] = (mean, std)
+    grad = np.empty(4)
+    out["lml_grad"] = (kernels.lml_grad(Z, Yn[:, :1].copy(), th[0].copy(), grad), grad)
+    best = np.empty(4)
+    ev = kernels.optimize_theta(Z, Yn[:, :1].copy(), th[0].copy(), np.full(4, -5.0), np.full(4, 3.0), 3, 3, 11, best)
+    out["optimize_theta"] = (ev, best)
+    free = rng.random((30, 25)) > 0.1
+    free[:21, :21] |= np.eye(21, dtype=bool)  # a diagonal from (0, 0) to (20, 20)
+    out["grid_dijkstra"] = kernels.grid_dijkstra(free, 0.1, np.zeros(1, np.int64), np.zeros(1, np.int64), np.zeros(1))
+    fp = pack(free)
+    layers = np.empty((40, 30, 1), np.uint64)
+    none = np.zeros((9, 1, 1), np.uint64)
+    z2 = np.zeros((1, 1), np.int64)
+    n = kernels.lead_sweep(fp, none, False, none, np.zeros(1, bool), z2, z2, z2, z2, np.zeros((1, 1), bool), False,
+                           0, 0, 20, 20, 0, 39, 2, 0.25, 0.0, 0, layers)
+    assert n > 20
+    out["lead_sweep"] = (n, layers[:n])
+    path = np.zeros((n, 2), np.int64)
+    kernels.lead_shortest_walk(layers[:n].copy(), n, 25, 0, 0, 20, 20, none, False, path)
+    out["lead_shortest_walk"] = path
+    back = np.zeros((n, 2), np.int64)
+    kernels.lead_walk_back(layers[:n].copy(), n, 20, 20, rng.uniform(0, 5, (30, 25)), 0.1, none, False, back)
+    out["lead_walk_back"] = back
+    return out
+
+
+def test_every_kernel_is_exercised_by_the_backend_comparison():
+    from stlplan import kernels
+
+    assert set(_kernel_calls()) == set(kernels.KERNELS)
+
+
+def test_just_in_time_kernels_equal_the_compiled_ones(tmp_path):
+    """numba just in time (the fallback, from an empty cache, in a fresh process) computes exactly what the
+    installed ahead-of-time module computes, for every kernel; both check their arguments."""
+    import os
+    import pickle
+    import subprocess
+    import sys
+
+    from stlplan import kernels
+
+    if kernels.backend() != "compiled":
+        pytest.skip("no compiled kernels in this installation (the just-in-time path is the one in use)")
+    code = ("import pickle, sys\n"
+            "sys.path.insert(0, %r)\n"
+            "from stlplan import kernels\n"
+            "assert kernels.backend() == 'jit', kernels.backend()\n"
+            "import test_cbot\n"
+            "sys.stdout.buffer.write(pickle.dumps(test_cbot._kernel_calls()))\n") % os.path.dirname(__file__)
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path), "STLPLAN_KERNELS": "jit"}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, timeout=600)
+    assert out.returncode == 0, out.stderr.decode()
+    jit = pickle.loads(out.stdout)
+    aot = _kernel_calls()
+    for name in kernels.KERNELS:
+        a, b = aot[name], jit[name]
+        for x, y in zip(a if isinstance(a, tuple) else (a,), b if isinstance(b, tuple) else (b,)):
+            np.testing.assert_array_equal(np.asarray(x), np.asarray(y), err_msg=name)
+
+
+def test_kernels_refuse_wrong_arrays():
+    from stlplan import kernels
+
+    P = np.zeros((4, 2))
+    z = np.zeros((0, 2))
+    ok = kernels.static_clearance(P, z, z, z, np.zeros(0), True, 0.2, np.array([0, 0, 4, 4.0]), 5.0)
+    assert ok.shape == (4,)
+    for bad in (P[:, :1], P.astype(np.float32), np.asfortranarray(np.zeros((3, 2))), P.tolist(), P[::2]):
+        with pytest.raises(TypeError, match="static_clearance: argument 0"):
+            kernels.static_clearance(bad, z, z, z, np.zeros(0), True, 0.2, np.array([0, 0, 4, 4.0]), 5.0)
+
+
+def test_compiled_kernels_are_in_use_when_required():
+    """The CI installs with STLPLAN_REQUIRE_COMPILED=1: there the ahead-of-time module must be the one in use
+    (built from the current sources), and importing the kernels imports no numba."""
     import os
     import subprocess
     import sys
 
-    code = ("import stlplan.dynamics as D, stlplan.costtogo as C\n"
-            "from stlplan.planners import warm_up\n"
-            "warm_up()\n"
-            "assert D._NUMBA_ROLLOUT is not None and C._DIJKSTRA not in (None, False)\n"
-            "from stlplan import _lead_kernel as K\n"
-            "assert all(f.signatures for f in (K.sweep, K.shortest_walk, K.walk_back))\n"
-            "from stlplan import _clearance_kernel as CK, _gp_kernel as GK\n"
-            "assert CK.grid_clearance.signatures and CK.static_clearance.signatures and GK.fit_predict.signatures\n"
-            "assert GK.optimize_theta.signatures and GK.lml_grad.signatures\n")
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
-    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
+    if os.environ.get("STLPLAN_REQUIRE_COMPILED", "") in ("", "0"):
+        pytest.skip("STLPLAN_REQUIRE_COMPILED is not set")
+    code = ("import sys\nfrom stlplan import kernels\nkernels.load()\n"
+            "assert kernels.backend() == 'compiled'\nassert 'numba' not in sys.modules\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                         env={k: v for k, v in os.environ.items() if k != "STLPLAN_KERNELS"})
     assert out.returncode == 0, out.stderr
 
 

@@ -344,14 +344,14 @@ def test_fit_many_fixed_hyperparameters_falls_back_to_jitter():
 
 @pytest.mark.parametrize("seed,n,d,q,ls,s,noise,normalize_y", PROBLEMS)
 def test_compiled_lml_and_gradient_equal_reference(seed, n, d, q, ls, s, noise, normalize_y):
-    from stlplan import _gp_kernel
+    from stlplan import kernels
 
     X, Y, _ = make_problem(seed, n, d, q=q)
     gp = GaussianProcess(SEARDKernel(ls, s, noise), normalize_y=normalize_y).fit(X, Y)
     for theta in (gp.theta_, gp.theta_ + 0.3, gp.theta_ - 0.2):
         lml, grad, *_ = gp._core(theta, grad=True)
         g = np.empty(d + 2)
-        assert _gp_kernel.lml_grad(np.ascontiguousarray(X), np.ascontiguousarray(gp._Yn), theta, g) == pytest.approx(
+        assert kernels.lml_grad(np.ascontiguousarray(X), np.ascontiguousarray(gp._Yn), theta, g) == pytest.approx(
             lml, rel=1e-10, abs=1e-9)
         np.testing.assert_allclose(g, grad, rtol=1e-8, atol=1e-8)
 

@@ -5,8 +5,9 @@ import math
 import numpy as np
 import pytest
 
-import lead_reference
-from stlplan._lead_kernel import pack, unpack
+from stlplan import guide_reference as lead_reference
+from stlplan import kernels
+from stlplan.kernels import pack, unpack
 from stlplan.constraints import ConstraintSet, MovingFootprint
 from stlplan.costtogo import CostToGo
 from stlplan.guide import SpaceTimeLead, _shortest_walk, park_time
@@ -244,8 +245,6 @@ def _allow_of(F, retreat):
 def test_lead_kernels_match_the_numpy_reference(seed):
     """The bit-packed sweep, shortest walk and walk back give exactly what plain numpy on boolean grids gives
     (random grids across word boundaries, moving boxes, holds, slack layers, restricted steps)."""
-    from stlplan import _lead_kernel as K
-
     rng = np.random.default_rng(seed)
     found = 0
     for _ in range(6):
@@ -274,9 +273,9 @@ def test_lead_kernels_match_the_numpy_reference(seed):
             blocked = np.empty((M + 1, nx, (ny + 63) // 64), np.uint64)
             have = np.zeros(M + 1, bool)
             none = np.zeros((9, 1, 1), np.uint64)
-            n = K.sweep(pack(free), none if allow_pk is None else allow_pk, restricted, blocked, have,
-                        ilo, ihi, jlo, jhi, act, C > 0, start[0], start[1], goal[0], goal[1], m0, M,
-                        m_hold, tau, t_park, extra, layers)
+            n = kernels.lead_sweep(pack(free), none if allow_pk is None else allow_pk, restricted, blocked, have,
+                                   ilo, ihi, jlo, jhi, act, C > 0, start[0], start[1], goal[0], goal[1], m0, M,
+                                   m_hold, tau, t_park, extra, layers)
             if ref is None:
                 assert n == 0
                 continue
@@ -285,16 +284,16 @@ def test_lead_kernels_match_the_numpy_reference(seed):
             assert np.array_equal(unpack(layers[:n], ny), np.array(ref))
             path = _shortest_walk(layers[:n], start, goal, allow_pk, ny=ny)
             assert np.array_equal(path, lead_reference.shortest_walk(ref, start, goal, allow_ref))
-            back = np.empty((n, 2), np.intp)
-            K.walk_back(layers[:n], n, goal[0], goal[1], F, 0.2, none if allow_pk is None else allow_pk,
-                        restricted, back)
+            back = np.empty((n, 2), np.int64)
+            kernels.lead_walk_back(layers[:n], n, goal[0], goal[1], F, 0.2, none if allow_pk is None else allow_pk,
+                                   restricted, back)
             assert np.array_equal(back, lead_reference.walk_back(ref, goal, F, 0.2, allow_ref))
     assert found > 0
 
 
 @pytest.mark.parametrize("seed", range(4))
 def test_whole_leads_match_the_numpy_reference(seed):
-    """SpaceTimeLead.build equals the numpy build (tests/lead_reference.py) on random crowds, every shape."""
+    """SpaceTimeLead.build equals the numpy build (stlplan.guide_reference) on random crowds, every shape."""
     rng = np.random.default_rng(100 + seed)
     sc = _pocket_corridor() if seed == 0 else _scenario(obstacles=[{"type": "box", "center": [5, 5], "size": [1, 3]}])
     r = sc.robots[0]

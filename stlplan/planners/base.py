@@ -289,23 +289,18 @@ class LowLevelPlanner(Planner):
 
 
 def warm_up() -> float:
-    """Compile and import what the planners use on first call (numba's RK4 rollouts, clearance,
-    lead and GP kernels, scipy's Sobol sets, the GP's LAPACK wrappers) with a tiny plan, so that timed solves measure
-    planning, not one-time start-up. Returns the seconds it took."""
+    """Load the compiled kernels (:func:`stlplan.kernels.load`; without the compiled module numba
+    compiles them) and import what the planners use on first call, with a tiny plan, so that timed
+    solves measure planning, not one-time start-up. Returns the seconds it took."""
     t0 = time.perf_counter()
-    from ..costtogo import grid_distances
-    from ..dynamics import rollout_commands
-    from ..scenario import Unicycle, scenario_from_dict
+    from .. import kernels
+    from ..scenario import scenario_from_dict
 
-    # the compiled kernels first (numba compiles or loads them from its cache): a first compile can
-    # take longer than the plan's deadline below, which then would stop before using them
-    rollout_commands(np.zeros(5), np.zeros((2, 2)), 2, 0.1, Unicycle())
-    grid_distances(np.ones((3, 3), bool), 0.1, np.zeros((1, 2), int), np.zeros(1))
-
+    kernels.load()
     sc = scenario_from_dict({"format": "stlplan.scenario/1", "name": "warm-up", "bounds": [0, 0, 4, 4],
                              "obstacles": [{"type": "box", "center": [2, 2], "size": [0.4, 0.4]}],
                              "robots": [{"name": "a", "start": [0.5, 0.5, 0], "goal": [3.5, 3.5]}]})
-    # the lead kernels (stlplan._lead_kernel: ~3.5 s to compile cold), both walks and a restricted sweep
+    # the lead's imports, both walks and a restricted sweep
     from ..constraints import ConstraintSet, MovingFootprint
     from ..costtogo import CostToGo
     from ..guide import SpaceTimeLead
@@ -316,8 +311,7 @@ def warm_up() -> float:
     for shape in ("early", "short"):
         SpaceTimeLead.build(sc, r, cons, r.start_xy, 0.0, field=CostToGo.for_robot(sc, r), need=0.1, v_max=1.0,
                             shape=shape, retreat=0.05)
-    # the rollout checks' clearance kernels and the GP's fixed-hyperparameter fit (stlplan._clearance_kernel,
-    # stlplan._gp_kernel), which the tiny plan below need not reach
+    # the rollout checks' clearance and the GP's fixed-hyperparameter fit, which the tiny plan below need not reach
     from ..geometry import World
     from ..gp import fit_many
 

@@ -49,12 +49,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import _cbot_kernel as _cbk
+from .. import kernels
 from ..constraints import ConstraintSet
 from ..costtogo import CostToGo
 from ..dynamics import rollout_commands, steer_to, unicycle_stand_in
 from ..geometry import World, path_speed
 from ..guide import SpaceTimeLead
+from ..qmc import scrambled_sobol
 from ..gp import best_feasible, constrained_ei, fit_many, probability_of_feasibility, single_threaded_blas
 from ..result import Status
 from ..scenario import Robot, Scenario, Unicycle
@@ -263,19 +264,9 @@ class CBOTParams:
             check_param("cbot", f"crowd.{k}", fields[k].type, v)
 
 
-@functools.lru_cache(maxsize=256)
-def _unit_points_cached(n: int, seed: int, d: int) -> np.ndarray:
-    from scipy.stats import qmc
-
-    m = int(math.ceil(math.log2(max(n, 2))))
-    U = qmc.Sobol(d=d, scramble=True, seed=seed).random_base2(m)[:n]
-    U.setflags(write=False)
-    return U
-
-
 def _unit_points(n: int, seed: int, d: int = 2) -> np.ndarray:
     """n space-filling points in [0, 1)^d (scrambled Sobol, one scramble per seed)."""
-    return _unit_points_cached(int(n), int(seed) % 4096, int(d))
+    return scrambled_sobol(n, d, int(seed) % 4096)
 
 
 class _Problem:
@@ -342,9 +333,9 @@ class _Problem:
     def window_objective(self, X: np.ndarray, Z: np.ndarray, t_end: float) -> np.ndarray:
         """J of window samples: :meth:`objective`, the smoothness of their window coordinates Z (B, 2)
         and, with a lead, the distance of their end to the lead's point at ``t_end``; compiled
-        (:mod:`stlplan._cbot_kernel`; the numpy form is :meth:`window_objective_reference`)."""
+        (:mod:`stlplan.kernels.objective`; the numpy form is :meth:`window_objective_reference`)."""
         lw, g = (self.P.lead_weight, self.lead.at(t_end)) if self.lead is not None else (0.0, (0.0, 0.0))
-        return _cbk.window_objective(np.ascontiguousarray(X), np.ascontiguousarray(Z, dtype=float),
+        return kernels.window_objective(np.ascontiguousarray(X), np.ascontiguousarray(Z, dtype=float),
                                      *self._objective_args, float(lw), float(g[0]), float(g[1]))
 
     def window_objective_reference(self, X: np.ndarray, Z: np.ndarray, t_end: float) -> np.ndarray:

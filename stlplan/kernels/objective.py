@@ -1,23 +1,21 @@
-"""Compiled objective of cBOT's window samples (numba), for :meth:`stlplan.planners.cbot.CBOTPlanner._evaluate`.
+"""cBOT's window objective (:meth:`stlplan.planners.cbot._Problem.window_objective`).
 
 The objective J of a batch of rollouts (cost-to-go of the braking point,
 heading against the cost-to-go's descent there, distance travelled, the
 smoothness of the command and the distance to the lead) is about twenty
 numpy operations on arrays of ~10 rows; here it is one loop. The numpy form,
-``_Problem.objective`` plus the two terms ``_evaluate`` adds, stays the
-reference: the tests compare both.
-
-A module of its own, like :mod:`stlplan._lead_kernel`: numba caches
-compiled functions only when they and what they call are module-level.
+``_Problem.window_objective_reference``, stays the reference: the tests
+compare both.
 """
 
 import math
 
-import numba
 import numpy as np
 
+from stlplan.kernels._define import kernel
 
-@numba.njit(cache=True, nogil=True)
+
+@kernel("f8[::1](f8[:, :, ::1], f8[:, ::1], f8[:, ::1], f8, f8, f8, i8, i8, b1, f8, f8, f8, f8, f8, f8, f8, f8, f8)")
 def window_objective(X, Z, F, x0, y0, h, nx, ny, euclid, gx, gy, a_max, length_w, heading_w, smooth_w,
                      lead_w, lx, ly):  # pragma: no cover - compiled
     """J (B,) of rollouts X (B, S, 5) with window coordinates Z (B, 2).

@@ -1,9 +1,9 @@
-"""Plain numpy versions of the lead's sweep and walks on boolean layers: the oracle of the bit-packed kernels.
+"""Plain numpy versions of the lead's sweep and walks on boolean layers: the reference of the lead kernels.
 
 These are the library's first implementation (slicing on (nx, ny) boolean
-grids), kept here so that :mod:`stlplan._lead_kernel` is checked against a
+grids), kept so that :mod:`stlplan.kernels.lead` is checked against a
 version written the obvious way (tests/test_guide.py; bench/bench_leads.py
-times both). ``allow``: a dict step -> boolean grid of the cells the step
+times both). Nothing in the planners uses this module. ``allow``: a dict step -> boolean grid of the cells the step
 may be taken from. :func:`build` is ``SpaceTimeLead.build`` on them.
 """
 

@@ -1,4 +1,4 @@
-"""Compiled clearance kernels (numba) for the planners' rollout checks.
+"""Clearance kernels for the planners' rollout checks.
 
 The low-level planners ask the same two questions thousands of times per
 call, each on a small batch (a window of ~10 rollouts of ~30 samples): how
@@ -12,30 +12,18 @@ sizes; here each is one loop without temporaries.
 The formulas are those of :mod:`stlplan.geometry` (``box_signed_dist``,
 ``circle_signed_dist``, ``pair_clearance``), which stay the reference: the
 tests compare both on random inputs. Polygons and moving obstacles are not
-handled here (their callers keep the numpy path for them).
-
-A module of its own, like :mod:`stlplan._lead_kernel`: numba caches
-compiled functions only when they and what they call are module-level.
+handled here (their callers keep the numpy path for them). Footprint pair
+codes: :data:`stlplan.kernels.BOX_BOX`, ``DISC_DISC``, ``BOX_DISC``.
 """
 
 import math
 
-import numba
 import numpy as np
 
-#: footprint pair codes of :func:`pair_code`
-BOX_BOX, DISC_DISC, BOX_DISC = 0, 1, 2
+from stlplan.kernels._define import inline_helper, kernel
 
 
-def pair_code(shape_i: str, shape_j: str) -> int:
-    if shape_i == "box" and shape_j == "box":
-        return BOX_BOX
-    if shape_i == "disc" and shape_j == "disc":
-        return DISC_DISC
-    return BOX_DISC
-
-
-@numba.njit(cache=True, nogil=True, inline="always")
+@inline_helper
 def _pair(dx, dy, code, s_i, s_j):  # pragma: no cover - compiled
     """Footprint clearance of two robots at offset (dx, dy) (``geometry.pair_clearance``)."""
     ax, ay = abs(dx), abs(dy)
@@ -51,7 +39,7 @@ def _pair(dx, dy, code, s_i, s_j):  # pragma: no cover - compiled
     return g - s_j
 
 
-@numba.njit(cache=True, nogil=True)
+@kernel("void(f8[:, :, ::1], i8[::1], f8[:, :, ::1], b1[:, ::1], f8[::1], i8, f8, f8, f8[:, ::1])")
 def grid_clearance(P, k, Q, act, margin, code, s_i, s_j, out):  # pragma: no cover - compiled
     """``out[b, s] = min(out[b, s], min_c clearance(P[b, s], Q[c, k[s]]) - margin[c])`` over the
     constraints c active at step ``k[s]`` (``act[c, k[s]]``).
@@ -76,7 +64,7 @@ def grid_clearance(P, k, Q, act, margin, code, s_i, s_j, out):  # pragma: no cov
                     out[b, s] = -math.inf
 
 
-@numba.njit(cache=True, nogil=True)
+@kernel("f8[::1](f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[::1], b1, f8, f8[::1], f8)")
 def static_clearance(P, lo, hi, C, R, inf_norm, size, bounds, cap):  # pragma: no cover - compiled
     """Footprint clearance of points P (N, 2) to boxes [lo, hi] (M, 2), discs (C (L, 2), R (L,))
     and, when ``bounds`` has 4 entries, the inside of the bounds, clipped at ``cap``: (N,).

@@ -1,17 +1,15 @@
-"""Compiled kernel of :mod:`stlplan.costtogo`: Dijkstra on a 16-neighbour grid (numba).
+"""Dijkstra on a 16-neighbour grid, the cost-to-go fields of :mod:`stlplan.costtogo`.
 
-A module of its own, imported on first use, because importing numba costs
-about half a second and because numba caches compiled functions only when
-they and the functions they call are module-level (a kernel built inside a
-factory around a jitted helper was recompiled in every process, ~1.3 s).
+:func:`stlplan.costtogo.grid_distances_scipy` (scipy's sparse-graph
+Dijkstra on the same moves) is the reference the tests compare it with.
 """
-
-import numba
 import numpy as np
 
+from stlplan.kernels._define import helper, kernel
 
-@numba.njit(cache=True, nogil=True)
-def push(hd, hc, n, d, c):  # pragma: no cover - compiled
+
+@helper
+def _push(hd, hc, n, d, c):  # pragma: no cover - compiled
     """Add (d, c) to the binary min-heap hd/hc of n entries; returns n + 1."""
     hd[n] = d
     hc[n] = c
@@ -26,8 +24,8 @@ def push(hd, hc, n, d, c):  # pragma: no cover - compiled
     return n + 1
 
 
-@numba.njit(cache=True, nogil=True)
-def kernel(free, h, si, sj, d0):  # pragma: no cover - compiled
+@kernel("f8[:, ::1](b1[:, ::1], f8, i8[::1], i8[::1], f8[::1])")
+def grid_dijkstra(free, h, si, sj, d0):  # pragma: no cover - compiled
     """Path lengths over the grid ``free`` (nx, ny) from the cells (si, sj) at distances d0: moves
     (1,0), (1,1), (1,2) and their symmetries (cell size h), no corner cutting, knight moves only
     where the two cells they pass are free; inf where unreachable."""
@@ -47,7 +45,7 @@ def kernel(free, h, si, sj, d0):  # pragma: no cover - compiled
         c = si[k] * ny + sj[k]
         if d0[k] < dist[si[k], sj[k]]:
             dist[si[k], sj[k]] = d0[k]
-        n = push(hd, hc, n, d0[k], c)
+        n = _push(hd, hc, n, d0[k], c)
     while n > 0:
         d = hd[0]
         c = hc[0]
@@ -91,5 +89,5 @@ def kernel(free, h, si, sj, d0):  # pragma: no cover - compiled
             nd = d + wm[m]
             if nd < dist[a, b]:
                 dist[a, b] = nd
-                n = push(hd, hc, n, nd, a * ny + b)
+                n = _push(hd, hc, n, nd, a * ny + b)
     return dist

@@ -1,51 +1,35 @@
-"""Compiled kernels of :mod:`stlplan.guide`: the lead's layer sweep and walks on bit-packed grids (numba).
+"""The space-time lead's layer sweep and walks on bit-packed grids (:mod:`stlplan.guide`).
 
 A layer is a boolean (nx, ny) grid packed along y into ``W = ceil(ny / 64)``
 words per row (bit ``b`` of word ``w`` is cell ``j = 64 w + b``;
-:func:`pack`). A move to the 8 neighbours is then a row offset and a one-bit
-shift with carry, so a layer of a 150 x 150 grid is about 450 word
-operations per move direction. Bits beyond ``ny`` may be set by a shift;
-every result is masked by the free cells or a layer, which have none there.
+:func:`stlplan.kernels.pack`). A move to the 8 neighbours is then a row
+offset and a one-bit shift with carry, so a layer of a 150 x 150 grid is
+about 450 word operations per move direction. Bits beyond ``ny`` may be set
+by a shift; every result is masked by the free cells or a layer, which have
+none there.
 
 Steps are numbered ``s = 3 (di + 1) + (dj + 1)`` (4: stay), the order of
 ``guide._STEPS``; an ``allow`` array holds, per step, the cells it may be
-taken from (row 4: all).
-
-A module of its own, like :mod:`stlplan._dijkstra`: numba caches compiled
-functions only when they and what they call are module-level.
+taken from (row 4: all). The numpy version of the same sweeps and walks,
+:mod:`stlplan.kernels.lead_reference`, is what the tests compare them with.
 """
 
-import numba
 import numpy as np
+
+from stlplan.kernels._define import helper, kernel
 
 ONE = np.uint64(1)
 ZERO = np.uint64(0)
 S63 = np.uint64(63)
-BIG = 1 << 30  # moves to go outside the tube
+BIG = np.int64(1 << 30)  # moves to go outside the tube
 
 
-def pack(mask: np.ndarray) -> np.ndarray:
-    """Boolean (..., nx, ny) -> uint64 (..., nx, ceil(ny / 64)), bit j % 64 of word j // 64 is cell j."""
-    mask = np.asarray(mask, bool)
-    ny = mask.shape[-1]
-    W = max(1, (ny + 63) // 64)
-    pad = [(0, 0)] * (mask.ndim - 1) + [(0, 64 * W - ny)]
-    b = np.packbits(np.pad(mask, pad), axis=-1, bitorder="little")
-    return np.ascontiguousarray(b).view("<u8").astype(np.uint64, copy=False)
-
-
-def unpack(P: np.ndarray, ny: int) -> np.ndarray:
-    """The inverse of :func:`pack`."""
-    b = np.ascontiguousarray(P).astype("<u8", copy=False).view(np.uint8)
-    return np.unpackbits(b, axis=-1, bitorder="little")[..., :ny].astype(bool)
-
-
-@numba.njit(cache=True, nogil=True)
+@helper
 def _bit3(P, k, i, j):  # pragma: no cover - compiled
     return (P[k, i, j >> 6] >> np.uint64(j & 63)) & ONE
 
 
-@numba.njit(cache=True, nogil=True)
+@helper
 def _grow(R, A, use_allow, out, r0, r1):  # pragma: no cover - compiled
     """``out`` (rows r0 - 1 .. r1 + 1, clipped) = ``R`` plus every cell one move from R's rows r0..r1, a move
     of step s taken only from the cells of ``A[s]`` when ``use_allow``. Rows of R outside r0..r1 must be
@@ -81,7 +65,7 @@ def _grow(R, A, use_allow, out, r0, r1):  # pragma: no cover - compiled
                     carry = v << S63
 
 
-@numba.njit(cache=True, nogil=True)
+@helper
 def _paint(B, ilo, ihi, jlo, jhi, act, mm):  # pragma: no cover - compiled
     """OR the boxes of the constraints active at layer ``mm`` into B (inclusive cell ranges)."""
     for c in range(ilo.shape[0]):
@@ -100,8 +84,9 @@ def _paint(B, ilo, ihi, jlo, jhi, act, mm):  # pragma: no cover - compiled
                 B[i, w] |= m
 
 
-@numba.njit(cache=True, nogil=True)
-def sweep(free, A, use_allow, blocked, have, ilo, ihi, jlo, jhi, act, items,
+@kernel("i8(u8[:, ::1], u8[:, :, ::1], b1, u8[:, :, ::1], b1[::1], i8[:, ::1], i8[:, ::1], i8[:, ::1], i8[:, ::1], "
+        "b1[:, ::1], b1, i8, i8, i8, i8, i8, i8, i8, f8, f8, i8, u8[:, :, ::1])")
+def lead_sweep(free, A, use_allow, blocked, have, ilo, ihi, jlo, jhi, act, items,
           si, sj, gi, gj, m0, M, m_hold, tau, t_park, extra, layers):  # pragma: no cover - compiled
     """Forward reachability (``guide._LayerGrid.sweep``) into ``layers`` (>= M - m0 + 1 of them); returns the
     number of layers up to the arrival, 0 when no layer up to M holds the goal at or after ``t_park``.
@@ -163,8 +148,8 @@ def sweep(free, A, use_allow, blocked, have, ilo, ihi, jlo, jhi, act, items,
     return arrive - m0 + 1
 
 
-@numba.njit(cache=True, nogil=True)
-def shortest_walk(layers, n, ny, si, sj, gi, gj, A, use_allow, path):  # pragma: no cover - compiled
+@kernel("void(u8[:, :, ::1], i8, i8, i8, i8, i8, i8, u8[:, :, ::1], b1, i8[:, ::1])")
+def lead_shortest_walk(layers, n, ny, si, sj, gi, gj, A, use_allow, path):  # pragma: no cover - compiled
     """The walk with the fewest moves (``guide._shortest_walk``) into ``path`` (n, 2)."""
     _, nx, W = layers.shape
     # the tube: cells of each layer from which the goal is reached in time, and each layer's rows
@@ -213,15 +198,15 @@ def shortest_walk(layers, n, ny, si, sj, gi, gj, A, use_allow, path):  # pragma:
         p0, p1, q0, q1 = box[k + 1, 0], box[k + 1, 1], box[k + 1, 2], box[k + 1, 3]
         for i in range(i0, i1):
             for j in range(j0, j1):
-                v = BIG
+                cost = BIG
                 if _bit3(T, k, i, j):
                     for s in range(9):
                         a, b = i + s // 3 - 1, j + s % 3 - 1
                         if p0 <= a < p1 and q0 <= b < q1 and _bit3(T, k + 1, a, b):
                             c = V[off[k + 1] + (a - p0) * (q1 - q0) + (b - q0)] + (0 if s == 4 else 1)
-                            if c < v:
-                                v = c
-                V[off[k] + (i - i0) * (j1 - j0) + (j - j0)] = v
+                            if c < cost:
+                                cost = c
+                V[off[k] + (i - i0) * (j1 - j0) + (j - j0)] = cost
     i, j = si, sj
     path[0, 0], path[0, 1] = i, j
     last = 4
@@ -230,8 +215,8 @@ def shortest_walk(layers, n, ny, si, sj, gi, gj, A, use_allow, path):  # pragma:
         best, score = -1, 0
         for s in range(9):
             a, b = i + s // 3 - 1, j + s % 3 - 1
-            v = _val(V, off, box, T, k, a, b) + (0 if s == 4 else 1)
-            if v > here:
+            cost = _val(V, off, box, T, k, a, b) + (0 if s == 4 else 1)
+            if cost > here:
                 continue
             sc = (0 if (not use_allow or s == 4 or _bit3(A, s, i, j)) else 2) + (0 if s == last else 1)
             if best < 0 or sc < score:
@@ -244,7 +229,7 @@ def shortest_walk(layers, n, ny, si, sj, gi, gj, A, use_allow, path):  # pragma:
         path[k, 0], path[k, 1] = i, j
 
 
-@numba.njit(cache=True, nogil=True)
+@helper
 def _val(V, off, box, T, k, i, j):  # pragma: no cover - compiled
     i0, i1, j0, j1 = box[k, 0], box[k, 1], box[k, 2], box[k, 3]
     if i0 <= i < i1 and j0 <= j < j1 and _bit3(T, k, i, j):
@@ -252,8 +237,8 @@ def _val(V, off, box, T, k, i, j):  # pragma: no cover - compiled
     return BIG
 
 
-@numba.njit(cache=True, nogil=True)
-def walk_back(layers, n, gi, gj, F, h, A, use_allow, path):  # pragma: no cover - compiled
+@kernel("void(u8[:, :, ::1], i8, i8, i8, f8[:, ::1], f8, u8[:, :, ::1], b1, i8[:, ::1])")
+def lead_walk_back(layers, n, gi, gj, F, h, A, use_allow, path):  # pragma: no cover - compiled
     """From the goal in layer n - 1 back to layer 0 (``guide._LayerGrid.walk_back``) into ``path`` (n, 2)."""
     _, nx, W = layers.shape
     ny = F.shape[1]

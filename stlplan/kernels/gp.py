@@ -1,4 +1,4 @@
-"""Compiled GP fit-and-predict at fixed hyperparameters (numba), for :func:`stlplan.gp.fit_many`.
+"""Gaussian-process kernels of :func:`stlplan.gp.fit_many`: fit and predict, likelihood, BFGS.
 
 cBOT fits one GP per model (objective and each constraint) on ~10 points
 and predicts them on ~130 candidates, thousands of times per plan; nine in
@@ -11,18 +11,16 @@ loop (squared-exponential ARD covariance, Cholesky, posterior mean and
 latent standard deviation) and so is the likelihood with its gradient and
 the optimizer around it. The tests compare them with the numpy formulas,
 scikit-learn and scipy's L-BFGS-B.
-
-A module of its own, like :mod:`stlplan._lead_kernel`: numba caches
-compiled functions only when they and what they call are module-level.
 """
 
 import math
 
-import numba
 import numpy as np
 
+from stlplan.kernels._define import helper, kernel
 
-@numba.njit(cache=True, nogil=True)
+
+@helper
 def _covariance(X, inv, s, K):  # pragma: no cover - compiled
     """``K[i, l] = s exp(-0.5 sum_k inv[k] (X[i, k] - X[l, k])^2)`` on and below the diagonal."""
     n, d = X.shape
@@ -35,7 +33,7 @@ def _covariance(X, inv, s, K):  # pragma: no cover - compiled
             K[i, l_] = s * math.exp(-0.5 * r)
 
 
-@numba.njit(cache=True, nogil=True)
+@helper
 def _cholesky(K):  # pragma: no cover - compiled
     """Lower Cholesky factor of K (its lower triangle) in place; False when K is not positive
     definite (no jitter here: the callers fall back to the reference path, which adds it)."""
@@ -56,7 +54,7 @@ def _cholesky(K):  # pragma: no cover - compiled
     return True
 
 
-@numba.njit(cache=True, nogil=True)
+@helper
 def _forward(L, b):  # pragma: no cover - compiled
     """b <- L^-1 b in place; returns b . b."""
     bb = 0.0
@@ -69,7 +67,7 @@ def _forward(L, b):  # pragma: no cover - compiled
     return bb
 
 
-@numba.njit(cache=True, nogil=True)
+@helper
 def _backward(L, b):  # pragma: no cover - compiled
     """b <- L^-T b in place."""
     n = L.shape[0]
@@ -80,7 +78,7 @@ def _backward(L, b):  # pragma: no cover - compiled
         b[i] = w / L[i, i]
 
 
-@numba.njit(cache=True, nogil=True)
+@kernel("b1(f8[:, ::1], f8[:, ::1], f8[::1], f8[::1], f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[:, ::1])")
 def fit_predict(X, Yn, y_mean, y_std, Xs, thetas, mean, std):  # pragma: no cover - compiled
     """Fit one GP per column of the normalized outputs Yn (n, q) on X (n, d) at
     log-hyperparameters ``thetas`` (q, d + 2) (``[log lengthscales, log signal_var, log
@@ -127,7 +125,7 @@ def fit_predict(X, Yn, y_mean, y_std, Xs, thetas, mean, std):  # pragma: no cove
     return True
 
 
-@numba.njit(cache=True, nogil=True)
+@kernel("f8(f8[:, ::1], f8[:, ::1], f8[::1], f8[::1])")
 def lml_grad(X, Yn, theta, grad):  # pragma: no cover - compiled
     """Log marginal likelihood of the normalized outputs Yn (n, q) (one covariance for all
     columns) at ``theta`` and its gradient in ``grad`` (d + 2,), as ``GaussianProcess._core``;
@@ -197,7 +195,7 @@ def lml_grad(X, Yn, theta, grad):  # pragma: no cover - compiled
     return lml
 
 
-@numba.njit(cache=True, nogil=True)
+@kernel("Tuple((i8, b1))(f8[:, ::1], f8[:, ::1], f8[::1], f8[::1], f8[::1], i8, i8, i8, f8[::1])")
 def optimize_theta(X, Yn, theta0, lo, hi, nfree, max_iter, max_fun, out):  # pragma: no cover - compiled
     """At most ``max_iter`` quasi-Newton steps that increase :func:`lml_grad` over the first
     ``nfree`` entries of ``theta`` within [lo, hi] (the rest held at ``theta0``), at most
