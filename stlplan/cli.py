@@ -209,7 +209,7 @@ def cmd_verify(args) -> int:
     res = _load_result(args.result)
     rep = _optional("verify").verify(sc, res)
     if args.json:
-        from .io import to_jsonable
+        from .jsonio import to_jsonable
 
         _out(json.dumps(to_jsonable(rep.to_dict()), indent=1))
     else:
@@ -272,7 +272,7 @@ def cmd_scenario_make(args) -> int:
 
         sc = replace(sc, name=args.name)
     if out is None:
-        from .io import to_jsonable
+        from .jsonio import to_jsonable
 
         _out(json.dumps(to_jsonable(scenario_to_dict(sc)), indent=1))
     else:

@@ -74,7 +74,7 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from .geometry import pair_clearance, path_speed
-from .scenario import Robot, Scenario
+from .model import Robot, Scenario
 from .stl.formula import Always, Or, Predicate, Signal
 
 __all__ = [

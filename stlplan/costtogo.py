@@ -31,7 +31,7 @@ import numpy as np
 
 from . import kernels
 from .geometry import World
-from .scenario import Robot, Scenario
+from .model import Robot, Scenario
 
 __all__ = ["CostToGo"]
 

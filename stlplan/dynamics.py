@@ -19,7 +19,7 @@ import math
 import numpy as np
 
 from . import kernels
-from .scenario import Robot, SingleIntegrator, Unicycle
+from .model import Robot, SingleIntegrator, Unicycle
 
 __all__ = ["rk4_step", "rollout_commands", "accel_toward", "rollout_single_integrator", "steer_to", "unicycle_stand_in",
            "STATE_DIM"]

@@ -4,7 +4,7 @@ Every error the library raises on purpose derives from :class:`StlplanError`;
 the command line turns them into one clear line and a non-zero exit.
 """
 
-__all__ = ["StlplanError", "ScenarioError", "ResultError", "SpecError", "SolverError"]
+__all__ = ["StlplanError", "ScenarioError", "ResultError", "SpecError", "SolverError", "ParameterError"]
 
 
 class StlplanError(Exception):
@@ -29,3 +29,8 @@ class SpecError(StlplanError, ValueError):
 
 class SolverError(StlplanError, RuntimeError):
     """A planner or an optimization solver failed."""
+
+
+class ParameterError(StlplanError, ValueError):
+    """A meaningless argument or parameter value (a negative time limit, an unknown planner parameter, a
+    value of the wrong type); the message names the parameter."""

@@ -19,7 +19,7 @@ import math
 import numpy as np
 
 from . import kernels
-from .scenario import BoxObstacle, CircleObstacle, PolygonObstacle, Scenario
+from .model import BoxObstacle, CircleObstacle, PolygonObstacle, Scenario
 
 __all__ = [
     "World",

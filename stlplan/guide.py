@@ -64,7 +64,7 @@ import numpy as np
 from . import kernels
 from .constraints import ConstraintSet
 from .costtogo import CostToGo, _free_mask
-from .scenario import Robot, Scenario
+from .model import Robot, Scenario
 
 __all__ = ["SpaceTimeLead", "park_time"]
 

@@ -78,16 +78,12 @@ __all__ = [
     "stgcs_world",
     "free_space_to_obstacles",
     "split_holes",
-    "scenario_schema_text",
-    "write_scenario_schema",
-    "SCHEMA_PATH",
 ]
 
 #: ST-GCS's three maps, in the order of its paper.
 STGCS_ENVS: tuple[str, ...] = ("empty2d", "simple2d", "complex2d")
 
 #: Where the JSON Schema of ``stlplan.scenario/1`` ships inside the package.
-SCHEMA_PATH = Path(__file__).resolve().parent / "data" / "scenario.schema.json"
 
 _SLACK = 1e-6
 _QUAD_SEGS = 16
@@ -312,25 +308,3 @@ def load_stgcs(env_name: str, n_robots: int, seed: int, *, data_dir=None, goal_r
     if semantic:
         check_semantics(sc)
     return sc
-
-
-# --------------------------------------------------------------------------- schema file
-def scenario_schema_text() -> str:
-    """:data:`stlplan.scenario.SCENARIO_SCHEMA` as the text of ``data/scenario.schema.json``."""
-    from .scenario import SCENARIO_SCHEMA
-
-    return json.dumps(SCENARIO_SCHEMA, indent=1) + "\n"
-
-
-def write_scenario_schema(path: str | os.PathLike | None = None) -> Path:
-    """Export the scenario JSON Schema for outside tools (default :data:`SCHEMA_PATH`).
-
-    The file is generated, never edited by hand; a test checks that it
-    matches :data:`~stlplan.scenario.SCENARIO_SCHEMA`. Regenerate with
-    ``python -c "from stlplan.importers import write_scenario_schema; write_scenario_schema()"``.
-    """
-    from .io import write_bytes_atomic
-
-    p = Path(path) if path is not None else SCHEMA_PATH
-    write_bytes_atomic(p, scenario_schema_text().encode())
-    return p

@@ -39,7 +39,7 @@ import numpy as np
 
 from .errors import ResultError
 from .result import Result
-from .scenario import BoxObstacle, CircleObstacle, Scenario
+from .model import BoxObstacle, CircleObstacle, Scenario
 
 __all__ = ["robot_colors", "draw_world", "plot_plan", "save_plan", "animate_plan", "check_result_matches",
            "footprint_times", "MissingGlyphWarning"]
@@ -403,7 +403,7 @@ def plot_plan(scenario: Scenario, result: Result | None = None, *, footprint_eve
 
 
 def _write_atomic(path: Path, data: bytes) -> None:
-    from .io import write_bytes_atomic
+    from .jsonio import write_bytes_atomic
 
     write_bytes_atomic(path, data)
 

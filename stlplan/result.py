@@ -126,7 +126,7 @@ class Result:
         raise KeyError(robot)
 
     def to_dict(self) -> dict:
-        from .io import to_jsonable
+        from .jsonio import to_jsonable
 
         return to_jsonable({
             "format": FORMAT, "scenario": self.scenario, "planner": self.planner, "params": self.params,
@@ -212,6 +212,6 @@ def load_result(path: str | Path) -> Result:
 
 
 def save_result(res: Result, path: str | Path) -> None:
-    from .io import write_json_atomic
+    from .jsonio import write_json_atomic
 
     write_json_atomic(path, res.to_dict())

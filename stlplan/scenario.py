@@ -1,6 +1,6 @@
-"""The scenario format ``stlplan.scenario/1``: typed model, loader, writer, checks.
+"""The scenario format ``stlplan.scenario/1``: loader, writer, checks (the types: :mod:`stlplan.model`).
 
-A :class:`Scenario` holds the world (bounds, static and moving obstacles), the
+A :class:`Scenario` (defined in :mod:`stlplan.model`, re-exported here) holds the world (bounds, static and moving obstacles), the
 robots (footprint, dynamics, start, goal) and the problem settings (time step,
 horizon, goal radius, robustness margin ``epsilon``, optional STL ``spec``).
 Every planner, the verifier, the plots and the benchmark read it.
@@ -12,7 +12,7 @@ string, unique within the scenario (FORMATS.md: ``"amr-01"``, ``"uav.2"``,
 or the next free ``r{k}`` when another robot is explicitly called ``r{i}``.
 The ``spec`` is parsed and every signal in it checked against the built-ins
 and the scenario (name, arity, argument types, robots, obstacle indices:
-:func:`stlplan.stl.trace.check_spec`), the error naming the signal and its
+:func:`stlplan.signals.check_spec`), the error naming the signal and its
 column. :func:`check_semantics` adds the checks that need geometry (start
 inside an obstacle, overlapping starts, horizon too short for the trip).
 
@@ -28,13 +28,19 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
 import numpy as np
 
-from .errors import ScenarioError
+from .errors import ScenarioError, SpecError
+from .geometry import World, pair_clearance
+from .jsonio import write_json_atomic
+from .model import (BoxObstacle, CircleObstacle, DynamicObstacle, Dynamics, Obstacle, PolygonObstacle, Robot,
+                    Scenario, SingleIntegrator, Unicycle)
+from .schema import SCENARIO_SCHEMA
+from .signals import check_spec
 
 __all__ = [
     "FORMAT",
@@ -57,204 +63,6 @@ __all__ = [
 ]
 
 FORMAT = "stlplan.scenario/1"
-
-
-# --------------------------------------------------------------------------- dynamics
-@dataclass(frozen=True)
-class Unicycle:
-    """Unicycle limits (paper defaults): state (x, y, theta, v, omega).
-
-    ``v`` in [v_min, v_max], ``|omega| <= omega_max``, ``|dv/dt| <= a_max``,
-    ``|domega/dt| <= alpha_max``.
-    """
-
-    v_min: float = 0.0
-    v_max: float = 1.0
-    a_max: float = 0.5
-    omega_max: float = 0.6981
-    alpha_max: float = 2.0472
-    model: str = field(default="unicycle", init=False)
-
-    def to_dict(self) -> dict:
-        return {"model": "unicycle", "v_min": self.v_min, "v_max": self.v_max, "a_max": self.a_max,
-                "omega_max": self.omega_max, "alpha_max": self.alpha_max}
-
-
-@dataclass(frozen=True)
-class SingleIntegrator:
-    """Single integrator p' = u with ``||u|| <= v_max`` in the 2-norm or the inf-norm."""
-
-    v_max: float = 1.0
-    norm: str = "2"
-    model: str = field(default="single_integrator", init=False)
-
-    def to_dict(self) -> dict:
-        return {"model": "single_integrator", "v_max": self.v_max, "norm": self.norm}
-
-
-Dynamics = Unicycle | SingleIntegrator
-
-
-# --------------------------------------------------------------------------- world
-@dataclass(frozen=True)
-class BoxObstacle:
-    """Axis-aligned box; ``size`` is the full (width, height)."""
-
-    center: tuple[float, float]
-    size: tuple[float, float]
-    type: str = field(default="box", init=False)
-
-    @property
-    def lo(self) -> np.ndarray:
-        return np.asarray(self.center) - 0.5 * np.asarray(self.size)
-
-    @property
-    def hi(self) -> np.ndarray:
-        return np.asarray(self.center) + 0.5 * np.asarray(self.size)
-
-    def vertices(self) -> np.ndarray:
-        (x0, y0), (x1, y1) = self.lo, self.hi
-        return np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], dtype=float)
-
-    def to_dict(self) -> dict:
-        return {"type": "box", "center": list(self.center), "size": list(self.size)}
-
-
-@dataclass(frozen=True)
-class CircleObstacle:
-    center: tuple[float, float]
-    radius: float
-    type: str = field(default="circle", init=False)
-
-    def to_dict(self) -> dict:
-        return {"type": "circle", "center": list(self.center), "radius": self.radius}
-
-
-@dataclass(frozen=True)
-class PolygonObstacle:
-    """Simple polygon (convex or not), vertices in order."""
-
-    vertices_: tuple[tuple[float, float], ...]
-    type: str = field(default="polygon", init=False)
-
-    def vertices(self) -> np.ndarray:
-        return np.asarray(self.vertices_, dtype=float)
-
-    def to_dict(self) -> dict:
-        return {"type": "polygon", "vertices": [list(v) for v in self.vertices_]}
-
-
-Obstacle = BoxObstacle | CircleObstacle | PolygonObstacle
-
-
-@dataclass(frozen=True)
-class DynamicObstacle:
-    """A shape moving piecewise-linearly through timed waypoints.
-
-    ``shape`` is a :class:`CircleObstacle`, :class:`BoxObstacle` or
-    :class:`PolygonObstacle` expressed relative to the reference point (its
-    center is (0, 0) for circles and boxes; polygon vertices are offsets).
-    Before the first waypoint it rests there, after the last likewise.
-    """
-
-    shape: Obstacle
-    times: tuple[float, ...]
-    points: tuple[tuple[float, float], ...]
-
-    def position(self, t) -> np.ndarray:
-        """Reference point at times ``t`` (scalar or (n,)) -> (2,) or (n, 2)."""
-        t = np.asarray(t, dtype=float)
-        pts = np.asarray(self.points, dtype=float)
-        ts = np.asarray(self.times, dtype=float)
-        x = np.interp(t, ts, pts[:, 0])
-        y = np.interp(t, ts, pts[:, 1])
-        return np.stack([x, y], axis=-1)
-
-    def at(self, t: float) -> Obstacle:
-        """The static obstacle occupied at time ``t``."""
-        c = self.position(t)
-        s = self.shape
-        if isinstance(s, CircleObstacle):
-            return CircleObstacle((float(c[0]), float(c[1])), s.radius)
-        if isinstance(s, BoxObstacle):
-            return BoxObstacle((float(c[0]), float(c[1])), s.size)
-        return PolygonObstacle(tuple((float(v[0] + c[0]), float(v[1] + c[1])) for v in s.vertices()))
-
-    def to_dict(self) -> dict:
-        d = {k: v for k, v in self.shape.to_dict().items() if k != "center"}
-        d["waypoints"] = [[t, list(p)] for t, p in zip(self.times, self.points)]
-        return d
-
-
-# --------------------------------------------------------------------------- robots
-@dataclass(frozen=True)
-class Robot:
-    """One robot: footprint ``shape`` ('box' half-width or 'disc' radius ``size``)."""
-
-    name: str
-    start: tuple[float, float, float]
-    goal: tuple[float, float]
-    shape: str = "box"
-    size: float = 0.2
-    start_time: float = 0.0
-    dynamics: Dynamics = field(default_factory=Unicycle)
-
-    @property
-    def start_xy(self) -> np.ndarray:
-        return np.asarray(self.start[:2], dtype=float)
-
-    @property
-    def goal_xy(self) -> np.ndarray:
-        return np.asarray(self.goal, dtype=float)
-
-    @property
-    def v_max(self) -> float:
-        return self.dynamics.v_max
-
-    def to_dict(self) -> dict:
-        return {"name": self.name, "start": list(self.start), "goal": list(self.goal),
-                "shape": self.shape, "size": self.size, "start_time": self.start_time,
-                "dynamics": self.dynamics.to_dict()}
-
-
-@dataclass(frozen=True)
-class Scenario:
-    """A whole planning problem in ``stlplan.scenario/1``."""
-
-    name: str
-    bounds: tuple[float, float, float, float]
-    robots: tuple[Robot, ...]
-    obstacles: tuple[Obstacle, ...] = ()
-    dynamic_obstacles: tuple[DynamicObstacle, ...] = ()
-    dt: float = 0.1
-    horizon: float = 60.0
-    goal_radius: float = 0.3
-    epsilon: float = 0.0
-    spec: str | None = None
-    meta: dict = field(default_factory=dict, compare=False, hash=False)
-
-    def robot(self, name: str) -> Robot:
-        for r in self.robots:
-            if r.name == name:
-                return r
-        raise KeyError(name)
-
-    def robot_index(self, name: str) -> int:
-        for i, r in enumerate(self.robots):
-            if r.name == name:
-                return i
-        raise KeyError(name)
-
-    def with_robots(self, robots: Iterable[Robot]) -> "Scenario":
-        """A copy with another list of robots (e.g. one robot alone)."""
-        return replace(self, robots=tuple(robots))
-
-    @property
-    def n_robots(self) -> int:
-        return len(self.robots)
-
-    def to_dict(self) -> dict:
-        return scenario_to_dict(self)
 
 
 # --------------------------------------------------------------------------- parsing helpers
@@ -492,11 +300,8 @@ def scenario_from_dict(doc: Any, *, semantic: bool = True) -> Scenario:
 
 def _check_spec(sc: Scenario) -> None:
     """The spec parses and every signal in it is a built-in used correctly
-    (:func:`stlplan.stl.trace.check_signal`: name, arity, argument types, the
+    (:func:`stlplan.trace.check_signal`: name, arity, argument types, the
     scenario's robots, obstacle indices, ...); the error names the column."""
-    from .errors import SpecError
-    from .stl.trace import check_spec
-
     try:
         check_spec(sc.spec, sc)
     except SpecError as e:
@@ -521,8 +326,6 @@ def check_semantics(sc: Scenario) -> None:
 
 
 def _check_semantics(sc: Scenario) -> None:
-    from .geometry import World, pair_clearance
-
     world = World(sc)
     for i, r in enumerate(sc.robots):
         for what, pt in (("start", r.start_xy), ("goal", r.goal_xy)):
@@ -607,8 +410,6 @@ def load_scenario(path: str | Path, *, semantic: bool = True) -> Scenario:
 
 def save_scenario(sc: Scenario, path: str | Path) -> None:
     """Write a scenario as JSON (atomically: nothing is written half)."""
-    from .io import write_json_atomic
-
     write_json_atomic(path, scenario_to_dict(sc))
 
 
@@ -625,91 +426,3 @@ def indoor_lab() -> Scenario:
     from importlib.resources import files
 
     return parse_scenario_text(files("stlplan.data").joinpath("indoor_lab.json").read_text())
-
-
-# --------------------------------------------------------------------------- schema
-def _num_schema(**kw):
-    return {"type": "number", **kw}
-
-
-_VEC2 = {"type": "array", "items": {"type": "number"}, "minItems": 2, "maxItems": 2}
-_SIZE2 = {"type": "array", "items": {"type": "number", "exclusiveMinimum": 0}, "minItems": 2, "maxItems": 2}
-_WAYPOINTS = {"type": "array", "minItems": 1, "items": {
-    "type": "array", "minItems": 2, "maxItems": 2, "prefixItems": [{"type": "number"}, _VEC2]}}
-
-
-def _shape_schema(typ: str, *, moving: bool) -> dict:
-    """One obstacle type; a moving one needs ``waypoints`` and may omit ``center``."""
-    props = {"type": {"const": typ}}
-    required = ["type"]
-    if typ in ("box", "circle"):
-        props["center"] = _VEC2
-        if not moving:
-            required.append("center")
-    if typ == "box":
-        props["size"] = _SIZE2
-        required.append("size")
-    elif typ == "circle":
-        props["radius"] = _num_schema(exclusiveMinimum=0)
-        required.append("radius")
-    else:
-        props["vertices"] = {"type": "array", "items": _VEC2, "minItems": 3}
-        required.append("vertices")
-    if moving:
-        props["waypoints"] = _WAYPOINTS
-        required.append("waypoints")
-    return {"type": "object", "required": required, "additionalProperties": False, "properties": props}
-
-
-def _dispatch(types: dict) -> dict:
-    """An object whose ``type`` field picks one of ``types`` (if/then, so errors name the type)."""
-    return {"type": "object", "required": ["type"],
-            "properties": {"type": {"enum": list(types)}},
-            "allOf": [{"if": {"properties": {"type": {"const": t}}}, "then": sch} for t, sch in types.items()]}
-
-
-_UNICYCLE_SCHEMA = {"type": "object", "additionalProperties": False, "properties": {
-    "model": {"const": "unicycle"},
-    "v_min": _num_schema(minimum=0), "v_max": _num_schema(exclusiveMinimum=0),
-    "a_max": _num_schema(exclusiveMinimum=0), "omega_max": _num_schema(exclusiveMinimum=0),
-    "alpha_max": _num_schema(exclusiveMinimum=0)}}
-_SINGLE_INTEGRATOR_SCHEMA = {"type": "object", "additionalProperties": False, "required": ["model"], "properties": {
-    "model": {"const": "single_integrator"},
-    "v_max": _num_schema(exclusiveMinimum=0), "norm": {"enum": ["2", "inf"]}}}
-
-SCENARIO_SCHEMA: dict = {
-    "$schema": "https://json-schema.org/draft/2020-12/schema",
-    "$id": "stlplan.scenario/1",
-    "title": "stlplan scenario, version 1",
-    "description": "See FORMATS.md. Checks the structure; geometry (starts clear of obstacles, "
-                   "bounds ordered, horizon long enough) is checked by stlplan.scenario.check_semantics.",
-    "type": "object",
-    "required": ["format", "bounds", "robots"],
-    "additionalProperties": False,
-    "properties": {
-        "format": {"const": FORMAT},
-        "name": {"type": "string", "minLength": 1},
-        "bounds": {"type": "array", "items": {"type": "number"}, "minItems": 4, "maxItems": 4},
-        "obstacles": {"type": "array", "items": _dispatch(
-            {t: _shape_schema(t, moving=False) for t in ("box", "circle", "polygon")})},
-        "dynamic_obstacles": {"type": "array", "items": _dispatch(
-            {t: _shape_schema(t, moving=True) for t in ("box", "circle", "polygon")})},
-        "robots": {"type": "array", "minItems": 1, "items": {
-            "type": "object", "required": ["start", "goal"], "additionalProperties": False,
-            "properties": {
-                "name": {"type": "string", "minLength": 1},
-                "start": {"type": "array", "items": {"type": "number"}, "minItems": 2, "maxItems": 3},
-                "goal": _VEC2,
-                "shape": {"enum": ["box", "disc"]},
-                "size": _num_schema(exclusiveMinimum=0),
-                "start_time": _num_schema(minimum=0),
-                "dynamics": {"oneOf": [_UNICYCLE_SCHEMA, _SINGLE_INTEGRATOR_SCHEMA]},
-            }}},
-        "dt": _num_schema(exclusiveMinimum=0),
-        "horizon": _num_schema(exclusiveMinimum=0),
-        "goal_radius": _num_schema(exclusiveMinimum=0),
-        "epsilon": _num_schema(minimum=0),
-        "spec": {"type": ["string", "null"]},
-        "meta": {"type": "object"},
-    },
-}

@@ -50,7 +50,7 @@
     every segment in the robot's norm, the start and the hold.
 ``spec``
     when the scenario has a ``spec``: its robustness (discrete time, on the
-    grid ``k * dt``, :func:`stlplan.stl.mission.spec_robustness`) is >= 0.
+    grid ``k * dt``, :func:`stlplan.mission.spec_robustness`) is >= 0.
 
 The verifier shares no code with the planners: it reads the formats
 (:mod:`stlplan.scenario`, :mod:`stlplan.result`), uses the geometry
@@ -76,7 +76,7 @@ import shapely
 from .errors import StlplanError
 from .geometry import box_signed_dist, circle_signed_dist, pair_clearance, segments_signed_dist
 from .result import Result, Status, Trajectory
-from .scenario import BoxObstacle, CircleObstacle, Robot, Scenario, SingleIntegrator, Unicycle
+from .model import BoxObstacle, CircleObstacle, Robot, Scenario, SingleIntegrator, Unicycle
 
 __all__ = ["Tolerances", "Report", "verify"]
 
@@ -855,7 +855,7 @@ class _Verifier:
     def check_spec(self) -> tuple[bool | None, float | None]:
         if not self.sc.spec:
             return None, None
-        from .stl.mission import spec_robustness
+        from .mission import spec_robustness
 
         try:
             rho = spec_robustness(self.sc, list(self.usable.values()))

@@ -1,4 +1,4 @@
-"""Built-in STL signals (stlplan.stl.trace) and the mission (stlplan.stl.mission)."""
+"""Built-in STL signals (stlplan.trace) and the mission (stlplan.mission)."""
 
 from __future__ import annotations
 
@@ -13,9 +13,9 @@ from stlplan.result import Result, Status, Trajectory
 from stlplan.scenario import scenario_from_dict
 from stlplan.stl import Signal, parse, robustness
 from stlplan.stl.formula import And
-from stlplan.stl.mission import (mission_context, mission_formula, mission_robustness, reachability_formula,
+from stlplan.mission import (mission_context, mission_formula, mission_robustness, reachability_formula,
                                  safety_formula, spec_robustness)
-from stlplan.stl.trace import TraceContext
+from stlplan.trace import TraceContext
 from stlplan.verify import verify
 
 

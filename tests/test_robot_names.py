@@ -30,7 +30,7 @@ from stlplan.plot import MissingGlyphWarning
 from stlplan.result import Result, Status, load_result
 from stlplan.scenario import scenario_from_dict
 from stlplan.stl import parse, robots, signals
-from stlplan.stl.mission import mission_formula, spec_robustness
+from stlplan.mission import mission_formula, spec_robustness
 from stlplan.verify import verify
 
 NAMES = ["amr-01", "uav.2", "Turtle Bot 3", "ロボット1"]
@@ -61,6 +61,8 @@ def fleet():
 def _planners():
     out = []
     for name in planner_names():
+        if name.startswith("test-"):  # test doubles that other test files register
+            continue
         if name == "ompl-rrt" and importlib.util.find_spec("ompl") is None:
             out.append(pytest.param(name, marks=pytest.mark.skip(reason="ompl is not installed")))
         else:

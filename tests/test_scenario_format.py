@@ -18,7 +18,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from stlplan.errors import ScenarioError
-from stlplan.importers import SCHEMA_PATH, scenario_schema_text
+from stlplan.schema import SCHEMA_PATH, scenario_schema_text
 from stlplan.scenario import (
     FORMAT,
     SCENARIO_SCHEMA,
@@ -367,7 +367,7 @@ def test_bad_text_and_files(tmp_path):
 # --------------------------------------------------------------------------- the JSON Schema
 def test_schema_file_matches_the_model():
     assert SCHEMA_PATH.read_text() == scenario_schema_text(), \
-        "regenerate: python -c 'from stlplan.importers import write_scenario_schema; write_scenario_schema()'"
+        "regenerate: python -c 'from stlplan.schema import write_scenario_schema; write_scenario_schema()'"
     assert json.loads(SCHEMA_PATH.read_text()) == SCENARIO_SCHEMA
     jsonschema.Draft202012Validator.check_schema(SCENARIO_SCHEMA)
 

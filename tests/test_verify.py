@@ -17,7 +17,7 @@ import pytest
 
 from stlplan.result import Result, Status, Trajectory
 from stlplan.scenario import scenario_from_dict
-from stlplan.stl.mission import mission_robustness
+from stlplan.mission import mission_robustness
 from stlplan.verify import Report, Tolerances, verify
 
 # --------------------------------------------------------------------------- helpers

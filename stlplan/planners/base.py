@@ -29,7 +29,7 @@ import numpy as np
 from ..constraints import ConstraintSet
 from ..errors import ScenarioError, StlplanError
 from ..result import Result, Status, Trajectory
-from ..scenario import Robot, Scenario
+from ..model import Robot, Scenario
 from .spec import reach_ok, spec_constraints
 
 __all__ = [
@@ -380,7 +380,7 @@ def finish_result(scenario: Scenario, res: Result) -> Result:
     before = dict(res.metrics)
     res.metrics.update(trajectory_metrics(scenario, res.trajectories))
     try:
-        from ..stl.mission import mission_robustness
+        from ..mission import mission_robustness
 
         res.metrics["robustness"] = float(mission_robustness(scenario, res.trajectories))
     except StlplanError as e:

@@ -58,7 +58,7 @@ from ..guide import SpaceTimeLead
 from ..qmc import scrambled_sobol
 from ..gp import best_feasible, constrained_ei, fit_many, probability_of_feasibility, single_threaded_blas
 from ..result import Status
-from ..scenario import Robot, Scenario, Unicycle
+from ..model import Robot, Scenario, Unicycle
 from .base import Deadline, LowLevelPlan, LowLevelPlanner, check_param, register
 
 __all__ = ["CBOTParams", "CBOTPlanner"]

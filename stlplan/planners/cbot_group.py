@@ -44,7 +44,7 @@ from ..dynamics import rollout_commands
 from ..geometry import pair_clearance
 from ..gp import best_feasible, constrained_ei, fit_many, probability_of_feasibility, single_threaded_blas
 from ..result import Status
-from ..scenario import Scenario
+from ..model import Scenario
 from .base import Deadline, LowLevelPlan
 from .cbot import CBOTParams, _Problem, _unit_points, random_valid_node
 

@@ -141,7 +141,7 @@ import numpy as np
 from ..conflicts import Conflict, common_grid, detect_conflicts, rule_conflicts, select_conflict
 from ..constraints import ConstraintSet
 from ..result import Result, Status
-from ..scenario import Scenario
+from ..model import Scenario
 from .base import Deadline, LowLevelPlan, Planner, register
 from .cbot import CBOTPlanner
 from .cbot_group import plan_joint

@@ -70,7 +70,7 @@ from ..conflicts import detect_conflicts, rule_conflicts
 from ..constraints import ConstraintSet, MovingFootprint
 from ..geometry import World, shortest_path_length
 from ..result import Result, Status, Trajectory
-from ..scenario import Scenario
+from ..model import Scenario
 from .base import (Deadline, LowLevelPlan, LowLevelPlanner, Planner, make_planner, meets_reach, plan_with_visits,
                    register)
 from .spec import spec_constraints

@@ -58,7 +58,7 @@ from ..constraints import ConstraintSet
 from ..dynamics import rk4_step, rollout_commands, unicycle_stand_in
 from ..geometry import World, pair_clearance, path_speed
 from ..result import Status
-from ..scenario import Robot, Scenario, Unicycle
+from ..model import Robot, Scenario, Unicycle
 from .base import Deadline, LowLevelPlan, LowLevelPlanner, register
 
 __all__ = ["RRTParams", "VectorRRT", "OMPLRRT"]

@@ -40,7 +40,7 @@ import numpy as np
 
 from ..conflicts import PairRule
 from ..constraints import MovingFootprint, ReachBy
-from ..scenario import Scenario
+from ..model import Scenario
 from ..stl.formula import And, Always, Eventually, Formula, Not, Predicate
 
 __all__ = ["SpecConstraints", "spec_constraints", "reach_ok"]

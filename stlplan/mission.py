@@ -10,7 +10,7 @@ over ``[0, T]`` with ``T = scenario.horizon``:
   ``G[0,T](dist_dyn(ri) > epsilon)``,
 
 conjoined with ``parse(scenario.spec)`` when a spec is set.  Signals are
-those of :mod:`stlplan.stl.trace`; robustness is the discrete-time one of
+those of :mod:`stlplan.trace`; robustness is the discrete-time one of
 :mod:`stlplan.stl.robustness` on the grid ``k * scenario.dt``.
 
 :func:`mission_robustness` does not hand the ``n (n - 1) / 2`` pairwise
@@ -37,11 +37,11 @@ import numpy as np
 from stlplan.errors import SpecError
 from stlplan.geometry import pair_clearance
 from stlplan.result import Trajectory
-from stlplan.scenario import CircleObstacle, Robot, Scenario
+from stlplan.model import CircleObstacle, Robot, Scenario
 from stlplan.stl.formula import Always, And, Eventually, Formula, Predicate, Signal
 from stlplan.stl.parser import parse
 from stlplan.stl.robustness import horizon_steps, interval_steps, robustness
-from stlplan.stl.trace import TraceContext
+from stlplan.trace import TraceContext
 
 __all__ = ["mission_formula", "safety_formula", "reachability_formula", "mission_context",
            "mission_robustness", "spec_robustness"]
