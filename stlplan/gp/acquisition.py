@@ -1,0 +1,169 @@
+"""Acquisition functions of constrained Bayesian optimization: expected improvement, probability of
+feasibility, constrained EI and its incumbent, the standard normal density."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.special import ndtr
+
+__all__ = ["normal_pdf", "expected_improvement", "probability_of_feasibility", "best_feasible", "constrained_ei"]
+
+_INV_SQRT_2PI = 1.0 / math.sqrt(2.0 * math.pi)
+
+
+def normal_pdf(z):
+    """Standard normal density ``exp(-z**2 / 2) / sqrt(2 pi)`` (numpy, no scipy.stats).
+
+    Parameters
+    ----------
+    z : array_like, any shape
+
+    Returns
+    -------
+    ndarray, same shape as ``z``
+    """
+    z = np.asarray(z, dtype=float)
+    return np.exp(-0.5 * z * z) * _INV_SQRT_2PI
+
+
+def expected_improvement(mu, sigma, best, *, tiny=1e-12):
+    """Expected improvement for *minimization*.
+
+    ``EI(x) = E[max(best - f(x), 0)]`` for ``f(x) ~ N(mu, sigma**2)``:
+    ``EI = (best - mu) * Phi(z) + sigma * phi(z)`` with
+    ``z = (best - mu) / sigma``.  This is the standard, correct closed form
+    (Jones et al., 1998).  Note the cBOT paper writes
+    ``z * Phi(z) + sigma * phi(z)``, which mixes a standardized first term
+    with an unstandardized second one; the correct expression is
+    ``sigma * (z * Phi(z) + phi(z))``, i.e. the one used here.
+
+    Where ``sigma <= tiny`` the value is the ``sigma -> 0`` limit
+    ``max(best - mu, 0)``, which is 0 at sampled points (where
+    ``mu >= best``), so EI is continuous in ``sigma``.  Results are clipped at
+    0 against round-off.
+
+    Parameters
+    ----------
+    mu : array_like, shape (m,)
+        Posterior mean of the objective (any shape broadcasting with sigma).
+    sigma : array_like, shape (m,)
+        Posterior standard deviation of the latent objective (>= 0).
+    best : float
+        Incumbent: the best (smallest) feasible observed objective.
+    tiny : float, default 1e-12
+        Threshold below which ``sigma`` is treated as zero.
+
+    Returns
+    -------
+    ei : ndarray, shape (m,)
+        Non-negative expected improvement.
+    """
+    mu = np.asarray(mu, dtype=float)
+    sigma = np.asarray(sigma, dtype=float)
+    best = float(best)
+    if not math.isfinite(best):
+        raise ValueError(f"best must be a finite number, got {best!r}")
+    imp = best - mu
+    ok = sigma > tiny
+    if ok.all():
+        z = imp / sigma
+        ei = imp * ndtr(z) + sigma * normal_pdf(z)
+    else:
+        s = np.where(ok, sigma, 1.0)
+        z = imp / s
+        ei = np.where(ok, imp * ndtr(z) + s * normal_pdf(z), imp)
+    return np.maximum(ei, 0.0)
+
+
+def probability_of_feasibility(mu_c, sigma_c, *, tiny=1e-12):
+    """Probability that every constraint ``c_k(x) <= 0`` holds.
+
+    ``PoF(x) = prod_k Phi(-mu_k / sigma_k)`` (independent GPs per
+    constraint).  Where ``sigma_k <= tiny`` the factor is the indicator
+    ``mu_k <= 0``.
+
+    Parameters
+    ----------
+    mu_c : array_like, shape (m, K) or (m,)
+        Posterior means of the constraints (1-D: a single constraint).
+    sigma_c : array_like, same shape as ``mu_c``
+        Posterior standard deviations (>= 0).
+    tiny : float, default 1e-12
+
+    Returns
+    -------
+    pof : ndarray, shape (m,)
+        Values in ``[0, 1]``.
+    """
+    mu_c = np.asarray(mu_c, dtype=float)
+    sigma_c = np.asarray(sigma_c, dtype=float)
+    if mu_c.shape != sigma_c.shape:
+        raise ValueError(f"mu_c and sigma_c must have the same shape, got {mu_c.shape} and {sigma_c.shape}")
+    if mu_c.ndim not in (1, 2):
+        raise ValueError(f"mu_c must have shape (m, K) or (m,), got {mu_c.shape}")
+    ok = sigma_c > tiny
+    if ok.all():
+        p = ndtr(-mu_c / sigma_c)
+    else:
+        p = np.where(ok, ndtr(-mu_c / np.where(ok, sigma_c, 1.0)), (mu_c <= 0.0).astype(float))
+    return p if p.ndim == 1 else p.prod(axis=1)
+
+
+def best_feasible(y, c):
+    """Best (smallest) objective among feasible samples.
+
+    Parameters
+    ----------
+    y : array_like, shape (n,)
+        Observed objectives.
+    c : array_like, shape (n, K) or (n,)
+        Observed constraint values; a sample is feasible when all are <= 0.
+
+    Returns
+    -------
+    best : float or None
+        ``None`` when no sample is feasible (use the PoF fallback of
+        :func:`constrained_ei`).
+    """
+    y = np.asarray(y, dtype=float).reshape(-1)
+    c = np.asarray(c, dtype=float)
+    c = c.reshape(c.shape[0], -1) if c.ndim else c.reshape(1, 1)
+    if c.shape[0] != y.shape[0]:
+        raise ValueError(f"y and c must have the same number of rows, got {y.shape[0]} and {c.shape[0]}")
+    feas = (c <= 0.0).all(axis=1)
+    return float(y[feas].min()) if feas.any() else None
+
+
+def constrained_ei(mu, sigma, mu_c, sigma_c, best, *, tiny=1e-12):
+    """Constrained expected improvement ``EI(x) * PoF(x)`` (Gardner et al., 2014).
+
+    When no sampled point is feasible there is no incumbent (``best is
+    None``); the standard fallback (Gelbart et al., 2014) is then to maximize
+    the probability of feasibility alone, so this returns ``PoF(x)``.
+
+    Parameters
+    ----------
+    mu, sigma : array_like, shape (m,)
+        Objective posterior mean and latent standard deviation.
+    mu_c, sigma_c : array_like, shape (m, K) or (m,)
+        Constraint posterior means and standard deviations
+        (constraints are ``c_k(x) <= 0``).
+    best : float or None
+        Best feasible observed objective (see :func:`best_feasible`), or
+        ``None`` when no sample is feasible.
+    tiny : float, default 1e-12
+
+    Returns
+    -------
+    acq : ndarray, shape (m,)
+        To be maximized over the candidates.
+    """
+    pof = probability_of_feasibility(mu_c, sigma_c, tiny=tiny)
+    if best is None:
+        return pof
+    ei = expected_improvement(mu, sigma, best, tiny=tiny)
+    if ei.shape != pof.shape:
+        raise ValueError(f"objective has shape {ei.shape} but the constraints give {pof.shape}")
+    return ei * pof
