@@ -19,6 +19,7 @@ import math
 import numpy as np
 
 from . import kernels
+from .errors import ParameterError
 from .model import Robot, SingleIntegrator, Unicycle
 
 __all__ = ["rk4_step", "rollout_commands", "accel_toward", "rollout_single_integrator", "steer_to", "unicycle_stand_in",
@@ -105,13 +106,13 @@ def rollout_commands(S0: np.ndarray, cmd: np.ndarray, steps: int, h: float, lim:
     B = len(cmd)
     S = np.ascontiguousarray(S0, dtype=float).reshape(-1, STATE_DIM)
     if len(S) not in (1, B):
-        raise ValueError(f"S0 must hold one state or one per command ({B}), got {len(S)}")
+        raise ParameterError(f"S0: must hold one state or one per command ({B}), got {len(S)}")
     if backend == "compiled":
         # the kernel clips the commands to the velocity limits and broadcasts one start state itself
         return kernels.rollout(S, cmd, int(steps), float(h), float(lim.v_min), float(lim.v_max),
                                float(lim.omega_max), float(lim.a_max), float(lim.alpha_max))
     if backend != "numpy":
-        raise ValueError(f"backend must be 'compiled' or 'numpy', got {backend!r}")
+        raise ParameterError(f"backend: must be 'compiled' or 'numpy', got {backend!r}")
     S = np.broadcast_to(S, (B, STATE_DIM)).copy()
     cmd = np.stack([np.clip(cmd[:, 0], lim.v_min, lim.v_max), np.clip(cmd[:, 1], -lim.omega_max, lim.omega_max)], 1)
     return _rollout_numpy(S, cmd, steps, h, lim)

@@ -44,7 +44,7 @@ from typing import Callable
 
 import numpy as np
 
-from .errors import ScenarioError
+from .errors import ParameterError, ScenarioError
 from .scenario import (
     BoxObstacle,
     CircleObstacle,
@@ -123,20 +123,20 @@ class EnvOptions:
     def __post_init__(self):
         for f in ("size", "dt", "goal_radius", "grid_h", "corridor", "r_min", "r_max", "opening"):
             if not getattr(self, f) > 0:
-                raise ValueError(f"{f} must be > 0, got {getattr(self, f)!r}")
+                raise ParameterError(f"{f}: must be > 0, got {getattr(self, f)!r}")
         for f in ("epsilon", "clear_margin", "sep_margin", "min_trip", "density"):
             if not getattr(self, f) >= 0:
-                raise ValueError(f"{f} must be >= 0, got {getattr(self, f)!r}")
+                raise ParameterError(f"{f}: must be >= 0, got {getattr(self, f)!r}")
         if self.r_min > self.r_max:
-            raise ValueError("r_min must be <= r_max")
+            raise ParameterError(f"r_min: must be <= r_max = {self.r_max!r}, got {self.r_min!r}")
         if self.gap is not None and not self.gap > 0:
-            raise ValueError(f"gap must be > 0, got {self.gap!r}")
+            raise ParameterError(f"gap: must be > 0 or None, got {self.gap!r}")
         if self.distance is not None and not self.distance > 0:
-            raise ValueError(f"distance must be > 0, got {self.distance!r}")
+            raise ParameterError(f"distance: must be > 0 or None, got {self.distance!r}")
         if self.heading not in ("random", "goal", "zero"):
-            raise ValueError(f"heading must be 'random', 'goal' or 'zero', got {self.heading!r}")
+            raise ParameterError(f"heading: must be 'random', 'goal' or 'zero', got {self.heading!r}")
         if not 0.0 <= self.inside_frac <= 1.0:
-            raise ValueError("inside_frac must be in [0, 1]")
+            raise ParameterError(f"inside_frac: must be in [0, 1], got {self.inside_frac!r}")
 
 
 # --------------------------------------------------------------------------- regions
@@ -263,7 +263,7 @@ def _trap_geometry(o: EnvOptions):
     yc = 0.5 * (Y0 + Y1)
     m0, m1 = yc - 0.5 * o.opening, yc + 0.5 * o.opening
     if not (Y0 + t < m0 and m1 < Y1 - t):
-        raise ValueError(f"opening must be < {Y1 - Y0 - 2 * t:g} m, got {o.opening:g}")
+        raise ParameterError(f"opening: must be < {Y1 - Y0 - 2 * t:g} m, got {o.opening:g}")
     walls = (
         (X0, Y0, X0 + t, Y1),  # back wall (west)
         (X0, Y0, X1, Y0 + t),  # floor (south)
@@ -460,7 +460,7 @@ def _options(opts: dict) -> EnvOptions:
     names = {f.name for f in fields(EnvOptions)}
     for k in opts:
         if k not in names:
-            raise TypeError(f"unknown option {k!r} (options: {', '.join(sorted(names))})")
+            raise ParameterError(f"unknown option {k!r} (options: {', '.join(sorted(names))})")
     return EnvOptions(**opts)
 
 
@@ -487,19 +487,19 @@ def make_env(name: str, n_robots: int, seed: int, **opts) -> Scenario:
 
     Raises
     ------
-    ValueError
-        Unknown environment, bad ``n_robots``/``seed`` or bad option value.
-    TypeError
-        An option that :class:`EnvOptions` does not have.
+    ParameterError
+        Unknown environment, bad ``n_robots``/``seed``, an option that
+        :class:`EnvOptions` does not have or a bad option value (the message
+        names it).
     ScenarioError
         The robots cannot be placed (far more than the map holds).
     """
     if name not in _LAYOUTS:
-        raise ValueError(f"unknown environment {name!r} (choose from {', '.join(ENV_NAMES)})")
+        raise ParameterError(f"name: unknown environment {name!r} (choose from {', '.join(ENV_NAMES)})")
     if isinstance(n_robots, bool) or not isinstance(n_robots, (int, np.integer)) or n_robots < 1:
-        raise ValueError(f"n_robots must be an integer >= 1, got {n_robots!r}")
+        raise ParameterError(f"n_robots: must be an integer >= 1, got {n_robots!r}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
+        raise ParameterError(f"seed: must be an integer >= 0, got {seed!r}")
     n = int(n_robots)
     o = _options(opts)
     map_ss, robot_ss = np.random.SeedSequence([int(seed), ENV_NAMES.index(name)]).spawn(2)

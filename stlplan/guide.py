@@ -64,6 +64,7 @@ import numpy as np
 from . import kernels
 from .constraints import ConstraintSet
 from .costtogo import CostToGo, _free_mask
+from .errors import ParameterError
 from .model import Robot, Scenario
 
 __all__ = ["SpaceTimeLead", "park_time"]
@@ -130,7 +131,7 @@ class SpaceTimeLead:
         from other nodes of the same search cost only their sweep.
         """
         if shape not in ("early", "short"):
-            raise ValueError(f"shape must be 'early' or 'short', got {shape!r}")
+            raise ParameterError(f"shape: must be 'early' or 'short', got {shape!r}")
         setup = _setup(scenario, robot, cons, p0, t0, field, need, v_max, margin, h, tau, horizon, shape, slack)
         if setup is None:
             return None

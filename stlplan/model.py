@@ -3,7 +3,8 @@
 Frozen dataclasses with no behaviour beyond small derived values; the
 format that reads and writes them (``stlplan.scenario/1``) is
 :mod:`stlplan.scenario`, which re-exports every name here. This module sits
-at the bottom of the package: it imports numpy and nothing of stlplan.
+at the bottom of the package: it imports numpy and nothing of stlplan but
+its errors (:mod:`stlplan.errors`).
 """
 
 from __future__ import annotations
@@ -12,6 +13,8 @@ from dataclasses import dataclass, field, replace
 from typing import Iterable
 
 import numpy as np
+
+from .errors import ParameterError
 
 __all__ = ["Unicycle", "SingleIntegrator", "Dynamics", "BoxObstacle", "CircleObstacle", "PolygonObstacle",
            "Obstacle", "DynamicObstacle", "Robot", "Scenario"]
@@ -195,13 +198,13 @@ class Scenario:
         for r in self.robots:
             if r.name == name:
                 return r
-        raise KeyError(name)
+        raise ParameterError(f"name: scenario {self.name!r} has no robot {name!r}")
 
     def robot_index(self, name: str) -> int:
         for i, r in enumerate(self.robots):
             if r.name == name:
                 return i
-        raise KeyError(name)
+        raise ParameterError(f"name: scenario {self.name!r} has no robot {name!r}")
 
     def with_robots(self, robots: Iterable[Robot]) -> "Scenario":
         """A copy with another list of robots (e.g. one robot alone)."""

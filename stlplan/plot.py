@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ResultError
+from .errors import ParameterError, ResultError
 from .result import Result
 from .model import BoxObstacle, CircleObstacle, Scenario
 
@@ -413,7 +413,7 @@ def save_plan(scenario: Scenario, result: Result | None, path: str | Path, *, dp
     p = Path(path)
     fmt = _FORMATS.get(p.suffix.lower())
     if fmt is None:
-        raise ValueError(f"{p}: unsupported figure format {p.suffix!r} (use .png, .pdf, .svg or .jpg)")
+        raise ParameterError(f"path: {p}: unsupported figure format {p.suffix!r} (use .png, .pdf, .svg or .jpg)")
     fig = plot_plan(scenario, result, dpi=dpi, **kw)
     buf = io.BytesIO()
     with _quiet_glyphs():
@@ -441,11 +441,13 @@ def animate_plan(scenario: Scenario, result: Result, path: str | Path, *, fps: f
     """
     if not result.trajectories:
         raise ResultError(f"result has no trajectories to animate (status {result.status.value})")
-    if not fps > 0 or not speed > 0:
-        raise ValueError("fps and speed must be > 0")
+    if not fps > 0:
+        raise ParameterError(f"fps: must be > 0, got {fps!r}")
+    if not speed > 0:
+        raise ParameterError(f"speed: must be > 0, got {speed!r}")
     p = Path(path)
     if p.suffix.lower() != ".gif":
-        raise ValueError(f"{p}: animations are written as .gif")
+        raise ParameterError(f"path: {p}: animations are written as .gif")
     check_result_matches(scenario, result)
 
     T = _makespan(result)

@@ -26,6 +26,8 @@ import math
 
 import numpy as np
 
+from .errors import ParameterError
+
 __all__ = ["sobol", "scrambled_sobol", "MAX_DIMENSION"]
 
 _BITS = 30
@@ -78,7 +80,7 @@ def _gray_points(n: int, d: int) -> np.ndarray:
     """The first n points of the unscrambled sequence as 30-bit integers (n, d), Gray-code order
     (read-only, cached)."""
     if not 1 <= d <= MAX_DIMENSION:
-        raise ValueError(f"Sobol points: dimension must be in 1..{MAX_DIMENSION}, got {d}")
+        raise ParameterError(f"d: the Sobol points' dimension must be in 1..{MAX_DIMENSION}, got {d}")
     V = _directions(d)
     i = np.arange(n, dtype=np.uint64)
     g = i ^ (i >> np.uint64(1))

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ResultError
+from .errors import ParameterError, ResultError
 
 __all__ = ["FORMAT", "Status", "Trajectory", "Result", "result_from_dict", "load_result", "save_result"]
 
@@ -123,7 +123,7 @@ class Result:
         for tr in self.trajectories:
             if tr.robot == robot:
                 return tr
-        raise KeyError(robot)
+        raise ParameterError(f"robot: result has no trajectory for robot {robot!r}")
 
     def to_dict(self) -> dict:
         from .jsonio import to_jsonable

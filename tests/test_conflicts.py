@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 
 from stlplan.conflicts import (Conflict, common_grid, detect_conflicts, pair_robustness, pair_safety_formula,
                                segment_min_clearance, select_conflict, stl_pair_conflicts)
+from stlplan.errors import ParameterError
 from stlplan.geometry import pair_clearance
 from stlplan.scenario import Robot, Scenario
 from stlplan.stl import Monitor
@@ -235,3 +236,24 @@ def test_fifty_robots_thousand_steps_is_fast():
     per = (time.perf_counter() - t0) / 5
     assert fast == detect_conflicts(sc, grid=grid, method="naive")
     assert per < 0.1  # milliseconds in practice (bench/bench_conflicts.py); generous for CI
+
+
+# --------------------------------------------------------------------------- bad arguments
+_SWAP = _sc([_box("a"), _box("b")])
+_TRAJS = [_line((-2, 0), (2, 0), 4.0), _line((2, 0), (-2, 0), 4.0)]
+
+
+_BAD_CONFLICT_CALLS = [
+    ("mode", lambda: detect_conflicts(_SWAP, _TRAJS, mode="touch")),
+    ("method", lambda: detect_conflicts(_SWAP, _TRAJS, method="quad")),
+    ("trajectories", lambda: detect_conflicts(_SWAP, _TRAJS[:1])),
+    ("mode", lambda: stl_pair_conflicts(_SWAP, _TRAJS, mode="touch")),
+    ("trajectories", lambda: common_grid([(np.arange(3.0), np.zeros((2, 2)))], 0.1)),
+]
+
+
+@pytest.mark.parametrize("name, call", _BAD_CONFLICT_CALLS, ids=[n for n, _ in _BAD_CONFLICT_CALLS])
+def test_bad_arguments_raise_parameter_error_naming_the_parameter(name, call):
+    with pytest.raises(ParameterError, match=rf"^{name}: ") as err:
+        call()
+    assert isinstance(err.value, ValueError) and len(str(err.value).splitlines()) == 1

@@ -13,7 +13,7 @@ import pytest
 import shapely
 
 from stlplan.envs import ENV_NAMES, EnvOptions, free_grid, make_env, make_query, same_component
-from stlplan.errors import ScenarioError
+from stlplan.errors import ParameterError, ScenarioError
 from stlplan.geometry import World, obstacle_polygon, shortest_path_length
 from stlplan.scenario import (
     BoxObstacle,
@@ -264,7 +264,7 @@ def test_options():
     dense = make_env("forest", 1, 0, density=0.02)
     assert len(dense.obstacles) < 0.04 * 900
     assert len(make_env("cross-hall", 2, 0, corridor=3.0).obstacles) == 4
-    with pytest.raises(TypeError, match="unknown option"):
+    with pytest.raises(ParameterError, match="unknown option"):
         make_env("empty", 1, 0, colour="red")
     with pytest.raises(ValueError, match="unknown environment"):
         make_env("maze", 1, 0)
@@ -274,6 +274,30 @@ def test_options():
         make_env("empty", 1, 0, heading="north")
     with pytest.raises(ValueError, match="opening"):
         make_env("bugtrap", 1, 0, opening=20.0)
+
+
+_BAD_ENV_CALLS = [
+    ("name", lambda: make_env("maze", 1, 0)),
+    ("n_robots", lambda: make_env("empty", 0, 0)),
+    ("seed", lambda: make_env("empty", 1, -1)),
+    ("dt", lambda: make_env("empty", 1, 0, dt=0.0)),
+    ("r_min", lambda: make_env("forest", 1, 0, r_min=0.7)),
+    ("opening", lambda: make_env("bugtrap", 1, 0, opening=20.0)),
+    ("inside_frac", lambda: EnvOptions(inside_frac=1.5)),
+    ("distance", lambda: make_query("empty", 0, distance=-1.0)),
+]
+
+
+@pytest.mark.parametrize("name, call", _BAD_ENV_CALLS, ids=[n for n, _ in _BAD_ENV_CALLS])
+def test_bad_arguments_raise_parameter_error_naming_the_parameter(name, call):
+    with pytest.raises(ParameterError, match=rf"^{name}: ") as err:
+        call()
+    assert isinstance(err.value, ValueError) and len(str(err.value).splitlines()) == 1
+
+
+def test_unknown_option_is_a_parameter_error_naming_it():
+    with pytest.raises(ParameterError, match="unknown option 'colour'"):
+        make_env("empty", 1, 0, colour="red")
 
 
 def test_too_many_robots_is_a_clear_error():

@@ -15,7 +15,7 @@ from scipy.stats import norm
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
 
-from stlplan.errors import SolverError
+from stlplan.errors import ParameterError, SolverError
 from stlplan.gp import (
     GaussianProcess,
     SEARDKernel,
@@ -478,6 +478,42 @@ def test_other_input_checks():
         gp.fit(np.eye(3, 2), np.arange(3.0), warm_start=[1.0])
     with pytest.raises(RuntimeError, match="not fitted"):  # failed refit: not stale
         gp.predict(np.zeros((1, 2)))
+
+
+def _fitted():
+    return GaussianProcess().fit(np.eye(3, 2), np.arange(3.0))
+
+
+_BAD_GP_CALLS = [
+    ("X", lambda: GaussianProcess().fit(np.zeros(3), np.zeros(3))),
+    ("Y", lambda: GaussianProcess().fit(np.eye(3, 2), np.zeros(4))),
+    ("optimize", lambda: GaussianProcess().fit(np.eye(3, 2), np.zeros(3), optimize="newton")),
+    ("max_iter", lambda: GaussianProcess().fit(np.eye(3, 2), np.zeros(3), optimize="bfgs", max_iter=0)),
+    ("bounds", lambda: GaussianProcess().fit(np.eye(3, 2), np.zeros(3), optimize="lbfgs", bounds=np.zeros((3, 2)))),
+    ("warm_start", lambda: GaussianProcess().fit(np.eye(3, 2), np.zeros(3), warm_start=[0.0])),
+    ("kernel", lambda: GaussianProcess(kernel="rbf")),
+    ("Xs", lambda: _fitted().predict(np.zeros((4, 3)))),
+    ("lengthscales", lambda: SEARDKernel([1.0, -1.0])),
+    ("signal_var", lambda: SEARDKernel([1.0], signal_var=0.0)),
+    ("d", lambda: default_bounds(0)),
+    ("Y", lambda: fit_many(np.eye(3, 2), np.zeros(3), np.zeros((4, 2)))),
+    ("thetas", lambda: fit_many(np.eye(3, 2), np.zeros((3, 2)), np.zeros((4, 2)), thetas=np.zeros((3, 4)))),
+    ("best", lambda: expected_improvement([0.0], [1.0], np.inf)),
+    ("sigma_c", lambda: probability_of_feasibility(np.zeros((4, 2)), np.ones((4, 1)))),
+    ("c", lambda: best_feasible([1.0, 2.0], [[0.0]])),
+]
+
+
+@pytest.mark.parametrize("name, call", _BAD_GP_CALLS, ids=[n for n, _ in _BAD_GP_CALLS])
+def test_bad_arguments_raise_parameter_error_naming_the_parameter(name, call):
+    with pytest.raises(ParameterError, match=rf"^{name}: ") as err:
+        call()
+    assert isinstance(err.value, ValueError) and len(str(err.value).splitlines()) == 1
+
+
+def test_predict_before_fit_is_a_typed_error():
+    with pytest.raises(SolverError, match="not fitted"):
+        GaussianProcess().predict(np.zeros((1, 2)))
 
 
 # --------------------------------------------------------------------------

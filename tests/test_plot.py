@@ -6,7 +6,7 @@ import io
 import numpy as np
 import pytest
 
-from stlplan.errors import ResultError
+from stlplan.errors import ParameterError, ResultError
 from stlplan.plot import animate_plan, check_result_matches, footprint_times, plot_plan, robot_colors, save_plan
 from stlplan.result import Result, Status, Trajectory
 from stlplan.scenario import scenario_from_dict
@@ -140,6 +140,13 @@ def test_animate_plan(tmp_path):
         animate_plan(sc, Result(sc.name, "x", Status.FAILED), tmp_path / "c.gif")
     with pytest.raises(ValueError):
         animate_plan(sc, res, tmp_path / "c.png")
+    for kw, name in ((dict(fps=0.0), "fps"), (dict(speed=-1.0), "speed")):
+        with pytest.raises(ParameterError, match=rf"^{name}: "):
+            animate_plan(sc, res, tmp_path / "c.gif", **kw)
+    with pytest.raises(ParameterError, match=r"^path: .*\.gif"):
+        animate_plan(sc, res, tmp_path / "c.png")
+    with pytest.raises(ParameterError, match=r"^path: .*unsupported"):
+        save_plan(sc, None, tmp_path / "fig.tiff")
     assert sorted(q.name for q in tmp_path.iterdir()) == ["a.gif", "b.gif"]
 
 

@@ -7,6 +7,7 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
+from ..errors import ParameterError
 from ..geometry import pair_clearance
 from ..model import Scenario
 from .conflict import MODES, Conflict
@@ -192,11 +193,11 @@ def detect_conflicts(scenario: Scenario, trajectories: Sequence | None = None, *
     list of Conflict, sorted by (i, j, t_s).
     """
     if mode not in MODES:
-        raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+        raise ParameterError(f"mode: must be one of {MODES}, got {mode!r}")
     t, P = grid if grid is not None else common_grid(trajectories, scenario.dt)
     N = P.shape[0]
     if N != len(scenario.robots):
-        raise ValueError(f"{N} trajectories for {len(scenario.robots)} robots")
+        raise ParameterError(f"trajectories: {N} given for the {len(scenario.robots)} robots of the scenario")
     I, J = _pairs_of(N, robots, involving)
     if method == "hash":
         out = _hashed(scenario, t, P, I, J, mode, between, chunk_s)
@@ -207,6 +208,6 @@ def detect_conflicts(scenario: Scenario, trajectories: Sequence | None = None, *
         for i, j in zip(I.tolist(), J.tolist()):
             out += stl_pair_conflicts(scenario, None, i, j, mode=mode, between=between, grid=(t, P))
     else:
-        raise ValueError(f"method must be 'hash', 'naive' or 'monitor', got {method!r}")
+        raise ParameterError(f"method: must be 'hash', 'naive' or 'monitor', got {method!r}")
     out.sort(key=lambda c: (c.i, c.j, c.t_s))
     return out

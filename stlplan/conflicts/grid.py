@@ -7,6 +7,8 @@ from typing import Sequence
 
 import numpy as np
 
+from ..errors import ParameterError
+
 __all__ = ["common_grid"]
 
 _TIME_TOL = 1e-9
@@ -22,7 +24,7 @@ def _txy(tr) -> tuple[np.ndarray, np.ndarray]:
     xy = np.asarray(xy, dtype=float)
     xy = xy[:, :2] if xy.ndim == 2 else xy.reshape(-1, 2)
     if len(t) == 0 or len(t) != len(xy):
-        raise ValueError(f"trajectory: t has {len(t)} samples and xy {len(xy)}")
+        raise ParameterError(f"trajectories: a trajectory has {len(t)} times and {len(xy)} positions (needs as many, at least one)")
     return t, xy
 
 

@@ -6,6 +6,7 @@ from typing import Sequence
 
 import numpy as np
 
+from ..errors import ParameterError
 from ..geometry import pair_clearance
 from ..model import Scenario
 from .conflict import MODES, Conflict
@@ -37,7 +38,7 @@ def stl_pair_conflicts(scenario: Scenario, trajectories: Sequence | None = None,
     from ..stl.monitor import Monitor
 
     if mode not in MODES:
-        raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+        raise ParameterError(f"mode: must be one of {MODES}, got {mode!r}")
     t, P = grid if grid is not None else common_grid(trajectories, scenario.dt)
     if i > j:
         i, j = j, i

@@ -8,6 +8,8 @@ import math
 import numpy as np
 from scipy.special import ndtr
 
+from ..errors import ParameterError
+
 __all__ = ["normal_pdf", "expected_improvement", "probability_of_feasibility", "best_feasible", "constrained_ei"]
 
 _INV_SQRT_2PI = 1.0 / math.sqrt(2.0 * math.pi)
@@ -64,7 +66,7 @@ def expected_improvement(mu, sigma, best, *, tiny=1e-12):
     sigma = np.asarray(sigma, dtype=float)
     best = float(best)
     if not math.isfinite(best):
-        raise ValueError(f"best must be a finite number, got {best!r}")
+        raise ParameterError(f"best: must be a finite number, got {best!r}")
     imp = best - mu
     ok = sigma > tiny
     if ok.all():
@@ -100,9 +102,9 @@ def probability_of_feasibility(mu_c, sigma_c, *, tiny=1e-12):
     mu_c = np.asarray(mu_c, dtype=float)
     sigma_c = np.asarray(sigma_c, dtype=float)
     if mu_c.shape != sigma_c.shape:
-        raise ValueError(f"mu_c and sigma_c must have the same shape, got {mu_c.shape} and {sigma_c.shape}")
+        raise ParameterError(f"sigma_c: must have the same shape as mu_c {mu_c.shape}, got {sigma_c.shape}")
     if mu_c.ndim not in (1, 2):
-        raise ValueError(f"mu_c must have shape (m, K) or (m,), got {mu_c.shape}")
+        raise ParameterError(f"mu_c: must have shape (m, K) or (m,), got {mu_c.shape}")
     ok = sigma_c > tiny
     if ok.all():
         p = ndtr(-mu_c / sigma_c)
@@ -131,7 +133,7 @@ def best_feasible(y, c):
     c = np.asarray(c, dtype=float)
     c = c.reshape(c.shape[0], -1) if c.ndim else c.reshape(1, 1)
     if c.shape[0] != y.shape[0]:
-        raise ValueError(f"y and c must have the same number of rows, got {y.shape[0]} and {c.shape[0]}")
+        raise ParameterError(f"c: must have as many rows as y ({y.shape[0]}), got {c.shape[0]}")
     feas = (c <= 0.0).all(axis=1)
     return float(y[feas].min()) if feas.any() else None
 
@@ -165,5 +167,5 @@ def constrained_ei(mu, sigma, mu_c, sigma_c, best, *, tiny=1e-12):
         return pof
     ei = expected_improvement(mu, sigma, best, tiny=tiny)
     if ei.shape != pof.shape:
-        raise ValueError(f"objective has shape {ei.shape} but the constraints give {pof.shape}")
+        raise ParameterError(f"mu, sigma: the objective has shape {ei.shape} but mu_c, sigma_c give {pof.shape}")
     return ei * pof

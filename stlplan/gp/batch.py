@@ -7,6 +7,7 @@ import numpy as np
 
 from stlplan import kernels
 
+from ..errors import ParameterError
 from .hyperparameters import _bfgs_theta, _check_bounds, _check_max_iter, _check_theta, _default_theta
 from .linalg import _as_matrix, _normalize
 from .process import GaussianProcess
@@ -63,7 +64,7 @@ def fit_many(
     X = _as_matrix(X, "X")
     Y = np.asarray(Y, dtype=float)
     if Y.ndim != 2:
-        raise ValueError(f"Y must have shape (n, q), got shape {Y.shape}")
+        raise ParameterError(f"Y: must have shape (n, q), got shape {Y.shape}")
     n, d = X.shape
     q = Y.shape[1]
     Xs = _as_matrix(Xs, "Xs", d)
@@ -72,14 +73,14 @@ def fit_many(
         if thetas.ndim == 1:
             thetas = np.broadcast_to(thetas, (q, thetas.size))
         if thetas.shape != (q, d + 2):
-            raise ValueError(f"thetas must have shape ({q}, {d + 2}) or ({d + 2},), got {thetas.shape}")
+            raise ParameterError(f"thetas: must have shape ({q}, {d + 2}) or ({d + 2},), got {thetas.shape}")
     if optimize in (None, "bfgs") and normalize_y and not share_hyperparameters and not include_noise:
         # one GP per output, compiled (stlplan.kernels.gp): the hyperparameter steps of
         # GaussianProcess.fit(optimize="bfgs"), then the fit-and-predict at the hyperparameters, the
         # same formulas as GaussianProcess.fit/predict (tests compare them); the reference path below
         # when a covariance needs jitter
         if not np.isfinite(Y).all():
-            raise ValueError("Y contains NaN or infinite values")
+            raise ParameterError("Y: contains NaN or infinite values")
         if thetas is None:
             th = np.tile(_default_theta(d), (q, 1))
         else:

@@ -11,6 +11,8 @@ import numpy as np
 
 from stlplan import kernels
 
+from ..errors import ParameterError
+
 __all__ = ["default_bounds"]
 
 _DEFAULT_LENGTHSCALE = 0.5
@@ -36,7 +38,7 @@ def default_bounds(d):
         standardized-output units when ``normalize_y=True``).
     """
     if not (isinstance(d, (int, np.integer)) and d >= 1):
-        raise ValueError(f"d must be a positive integer, got {d!r}")
+        raise ParameterError(f"d: must be a positive integer, got {d!r}")
     b = np.empty((d + 2, 2))
     b[:d] = (math.log(1e-2), math.log(1e2))
     b[d] = (math.log(1e-3), math.log(1e3))
@@ -53,14 +55,14 @@ def _check_theta(theta, d, name="theta"):
     theta = np.array(theta, dtype=float).reshape(-1) if theta is not None else None
     if theta is None or theta.shape != (d + 2,):
         got = None if theta is None else theta.shape
-        raise ValueError(
-            f"{name} must have shape ({d + 2},) = [log lengthscales ({d}), log signal_var, "
+        raise ParameterError(
+            f"{name}: must have shape ({d + 2},) = [log lengthscales ({d}), log signal_var, "
             f"log noise_var], got {got}"
         )
     if not np.isfinite(theta[: d + 1]).all():
-        raise ValueError(f"{name}: log lengthscales and log signal_var must be finite")
+        raise ParameterError(f"{name}: log lengthscales and log signal_var must be finite")
     if np.isnan(theta[d + 1]) or theta[d + 1] == np.inf:
-        raise ValueError(f"{name}: log noise_var must be finite or -inf (zero noise)")
+        raise ParameterError(f"{name}: log noise_var must be finite or -inf (zero noise)")
     return theta
 
 
@@ -70,15 +72,15 @@ def _check_bounds(bounds, d):
         return default_bounds(d)
     bounds = np.array(bounds, dtype=float)
     if bounds.shape != (d + 2, 2):
-        raise ValueError(f"bounds must have shape ({d + 2}, 2), got {bounds.shape}")
+        raise ParameterError(f"bounds: must have shape ({d + 2}, 2), got {bounds.shape}")
     if np.isnan(bounds).any() or not (bounds[:, 0] <= bounds[:, 1]).all():
-        raise ValueError("bounds must satisfy low <= high in every row")
+        raise ParameterError("bounds: must satisfy low <= high in every row")
     return bounds
 
 
 def _check_max_iter(max_iter):
     if not (isinstance(max_iter, (int, np.integer)) and max_iter >= 1):
-        raise ValueError(f"max_iter must be a positive integer, got {max_iter!r}")
+        raise ParameterError(f"max_iter: must be a positive integer, got {max_iter!r}")
     return int(max_iter)
 
 

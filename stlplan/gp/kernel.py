@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import ParameterError
 from .hyperparameters import _DEFAULT_NOISE_VAR, _DEFAULT_SIGNAL_VAR, _check_theta
 from .linalg import _as_matrix, _sqdist
 
@@ -38,15 +39,15 @@ class SEARDKernel:
     def __post_init__(self):
         ls = np.array(self.lengthscales, dtype=float).reshape(-1)
         if ls.size == 0:
-            raise ValueError("lengthscales must have at least one entry")
+            raise ParameterError("lengthscales: must have at least one entry")
         if not (np.isfinite(ls).all() and (ls > 0).all()):
-            raise ValueError(f"lengthscales must be finite and > 0, got {ls}")
+            raise ParameterError(f"lengthscales: must be finite and > 0, got {ls}")
         s = float(self.signal_var)
         if not (math.isfinite(s) and s > 0):
-            raise ValueError(f"signal_var must be finite and > 0, got {self.signal_var!r}")
+            raise ParameterError(f"signal_var: must be finite and > 0, got {self.signal_var!r}")
         noise = float(self.noise_var)
         if not (math.isfinite(noise) and noise >= 0):
-            raise ValueError(f"noise_var must be finite and >= 0, got {self.noise_var!r}")
+            raise ParameterError(f"noise_var: must be finite and >= 0, got {self.noise_var!r}")
         ls.flags.writeable = False
         object.__setattr__(self, "lengthscales", ls)
         object.__setattr__(self, "signal_var", s)
@@ -95,7 +96,7 @@ class SEARDKernel:
         """
         theta = np.asarray(theta, dtype=float).reshape(-1)
         if theta.size < 3:
-            raise ValueError(f"theta must have length d + 2 >= 3, got {theta.size}")
+            raise ParameterError(f"theta: must have length d + 2 >= 3, got {theta.size}")
         theta = _check_theta(theta, theta.size - 2)
         return cls(np.exp(theta[:-2]), math.exp(theta[-2]), math.exp(theta[-1]))
 

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from ..errors import SolverError
+from ..errors import ParameterError, SolverError
 
 _LOG_2PI = math.log(2.0 * math.pi)
 # Jitter added to the diagonal when a Cholesky factorization fails, relative
@@ -22,13 +22,13 @@ def _as_matrix(A, name, d=None):
     """``A`` as a finite float64 array of shape (n, d)."""
     A = np.asarray(A, dtype=float)
     if A.ndim != 2:
-        raise ValueError(f"{name} must be a 2-D array of shape (n, d), got shape {A.shape}")
+        raise ParameterError(f"{name}: must be a 2-D array of shape (n, d), got shape {A.shape}")
     if A.shape[0] == 0 or A.shape[1] == 0:
-        raise ValueError(f"{name} must have at least one row and one column, got shape {A.shape}")
+        raise ParameterError(f"{name}: must have at least one row and one column, got shape {A.shape}")
     if d is not None and A.shape[1] != d:
-        raise ValueError(f"{name} must have {d} columns (input dimension), got {A.shape[1]}")
+        raise ParameterError(f"{name}: must have {d} columns (input dimension), got {A.shape[1]}")
     if not np.isfinite(A).all():
-        raise ValueError(f"{name} contains NaN or infinite values")
+        raise ParameterError(f"{name}: contains NaN or infinite values")
     return A
 
 

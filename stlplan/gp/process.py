@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 
+from ..errors import ParameterError, SolverError
 from .hyperparameters import _DEFAULT_GRID, _bfgs_theta, _check_bounds, _check_max_iter, _check_theta, _default_theta
 from .kernel import SEARDKernel
 from .linalg import _LOG_2PI, _as_matrix, _cholesky, _normalize, _sqdist
@@ -56,7 +57,7 @@ class GaussianProcess:
 
     def __init__(self, kernel=None, *, normalize_y=True):
         if kernel is not None and not isinstance(kernel, SEARDKernel):
-            raise ValueError(f"kernel must be a SEARDKernel or None, got {type(kernel).__name__}")
+            raise ParameterError(f"kernel: must be a SEARDKernel or None, got {type(kernel).__name__}")
         self.kernel = kernel
         self.normalize_y = bool(normalize_y)
         self._fitted = False
@@ -66,13 +67,13 @@ class GaussianProcess:
         X = _as_matrix(X, "X")
         Y = np.asarray(Y, dtype=float)
         if Y.ndim not in (1, 2):
-            raise ValueError(f"Y must have shape (n,) or (n, q), got shape {Y.shape}")
+            raise ParameterError(f"Y: must have shape (n,) or (n, q), got shape {Y.shape}")
         if Y.shape[0] != X.shape[0]:
-            raise ValueError(f"X and Y must have the same number of rows, got {X.shape[0]} and {Y.shape[0]}")
+            raise ParameterError(f"Y: must have the same number of rows as X ({X.shape[0]}), got {Y.shape[0]}")
         if Y.ndim == 2 and Y.shape[1] == 0:
-            raise ValueError("Y must have at least one output column")
+            raise ParameterError("Y: must have at least one output column")
         if not np.isfinite(Y).all():
-            raise ValueError("Y contains NaN or infinite values")
+            raise ParameterError("Y: contains NaN or infinite values")
         self._y_1d = Y.ndim == 1
         Y2 = Y.reshape(Y.shape[0], -1)
         if self.normalize_y:
@@ -218,7 +219,7 @@ class GaussianProcess:
             ``warm_start``) and ``self.kernel_``.
         """
         if optimize not in (None, "lbfgs", "bfgs", "grid"):
-            raise ValueError(f"optimize must be None, 'lbfgs', 'bfgs' or 'grid', got {optimize!r}")
+            raise ParameterError(f"optimize: must be None, 'lbfgs', 'bfgs' or 'grid', got {optimize!r}")
         self._fitted = False  # a refit that fails leaves the model unfitted, not stale
         self._set_data(X, Y)
         d = self._d
@@ -226,9 +227,7 @@ class GaussianProcess:
             theta0 = _check_theta(warm_start, d, "warm_start")
         elif self.kernel is not None:
             if self.kernel.n_dims != d:
-                raise ValueError(
-                    f"kernel has {self.kernel.n_dims} lengthscales but X has {d} columns"
-                )
+                raise ParameterError(f"kernel: has {self.kernel.n_dims} lengthscales but X has {d} columns")
             theta0 = self.kernel.theta
         else:
             theta0 = _default_theta(d)
@@ -295,9 +294,9 @@ class GaussianProcess:
         if grid.ndim == 1:
             grid = np.repeat(grid[:, None], d, axis=1)
         if grid.ndim != 2 or grid.shape[1] != d or grid.shape[0] == 0:
-            raise ValueError(f"grid must have shape (G,) or (G, {d}), got {np.shape(grid)}")
+            raise ParameterError(f"grid: must have shape (G,) or (G, {d}), got {np.shape(grid)}")
         if not (np.isfinite(grid).all() and (grid > 0).all()):
-            raise ValueError("grid lengthscales must be finite and > 0")
+            raise ParameterError("grid: lengthscales must be finite and > 0")
         start = np.clip(theta0, bounds[:, 0], bounds[:, 1])
         start[d + 1] = theta0[d + 1]
         log_ls = np.vstack([start[:d], np.log(grid)])
@@ -326,7 +325,7 @@ class GaussianProcess:
     # ------------------------------------------------------------- predict
     def _check_fitted(self):
         if not self._fitted:
-            raise RuntimeError("GaussianProcess is not fitted; call fit(X, Y) first")
+            raise SolverError("GaussianProcess: not fitted; call fit(X, Y) first")
 
     def predict(self, Xs, return_std=True, include_noise=False):
         """Posterior mean and (marginal) standard deviation.
