@@ -5,23 +5,15 @@ import math
 import numpy as np
 import pytest
 
+from conftest import ACROSS, make_scenario
+
 from stlplan import guide_reference as lead_reference
-from stlplan import kernels
-from stlplan.kernels import pack, unpack
 from stlplan.constraints import ConstraintSet, MovingFootprint
 from stlplan.costtogo import CostToGo
 from stlplan.guide import SpaceTimeLead, _shortest_walk, park_time
+from stlplan.kernels import pack
 from stlplan.planners import make_planner
 from stlplan.result import Status
-from stlplan.scenario import scenario_from_dict
-
-
-def _scenario(**kw):
-    doc = {"format": "stlplan.scenario/1", "name": "t", "bounds": [0, 0, 10, 10],
-           "robots": [{"name": "a", "start": [1, 5, 0], "goal": [9, 5], "size": 0.2}],
-           "horizon": 60, "goal_radius": 0.3, "epsilon": 0.05}
-    doc.update(kw)
-    return scenario_from_dict(doc)
 
 
 def _lead(sc, cons, need=0.1, **kw):
@@ -48,7 +40,7 @@ def test_park_time():
 
 
 def test_lead_avoids_the_crosser_at_layer_instants():
-    sc = _scenario()
+    sc = make_scenario(**ACROSS)
     c = _crosser()
     lead = _lead(sc, ConstraintSet([c]))
     assert lead is not None
@@ -61,7 +53,7 @@ def test_lead_avoids_the_crosser_at_layer_instants():
 
 
 def test_lead_waits_for_a_goal_that_frees_late():
-    sc = _scenario()
+    sc = make_scenario(**ACROSS)
     # a robot sits on the goal until t = 20 s, then leaves north
     t = np.array([0.0, 20.0, 24.0])
     xy = np.array([[9.0, 5.0], [9.0, 5.0], [9.0, 9.0]])
@@ -73,14 +65,14 @@ def test_lead_waits_for_a_goal_that_frees_late():
 
 
 def test_no_lead_when_the_goal_is_taken_for_good():
-    sc = _scenario()
+    sc = make_scenario(**ACROSS)
     cons = ConstraintSet([MovingFootprint("b", np.zeros(1), np.array([[9.0, 5.0]]), "box", 0.2, 0.0, math.inf)])
     assert _lead(sc, cons) is None
 
 
 @pytest.mark.parametrize("lead", [True, False])
 def test_cbot_with_and_without_lead_meets_the_constraint(lead):
-    sc = _scenario()
+    sc = make_scenario(**ACROSS)
     c = _crosser()
     cons = ConstraintSet([c])
     lp = make_planner("cbot", lead=lead).plan(sc.robots[0], sc, cons, seed=0, deadline=20.0)
@@ -93,7 +85,7 @@ def test_cbot_with_and_without_lead_meets_the_constraint(lead):
 
 
 def test_lead_holds_at_the_start_unless_the_start_is_taken():
-    sc = _scenario()
+    sc = make_scenario(**ACROSS)
     lead = _lead(sc, ConstraintSet([_crosser()]), hold=2.0)
     assert lead is not None
     held = lead.at(np.arange(0.0, 2.0, 0.25))
@@ -111,8 +103,8 @@ def test_lead_holds_at_the_start_unless_the_start_is_taken():
 def test_lead_and_cost_to_go_grids_of_the_same_cell_size_do_not_share_a_cache_entry():
     # a 32 m map gives the cost-to-go grid 0.2 m cells (extent / 160), the lead's default: the two
     # grids differ in origin (nodes on the bounds vs cell centres) and size
-    sc = _scenario(bounds=[0, 0, 32, 10], obstacles=[{"type": "box", "center": [15.5, 2], "size": [1, 4]}],
-                   robots=[{"name": "a", "start": [1, 5, 0], "goal": [30, 5], "size": 0.2}])
+    sc = make_scenario(bounds=[0, 0, 32, 10], obstacles=[{"type": "box", "center": [15.5, 2], "size": [1, 4]}],
+                       start=(1, 5, 0), goal=(30, 5))
     r = sc.robots[0]
     field = CostToGo.for_robot(sc, r)
     assert field.h == pytest.approx(0.2)
@@ -173,7 +165,7 @@ def _pocket_corridor():
                  {"type": "box", "center": [1.6, 1.5], "size": [1.2, 3.0]},
                  {"type": "box", "center": [6.1, 2.25], "size": [7.8, 4.5]},
                  {"type": "box", "center": [5.0, 7.75], "size": [10.0, 4.5]}]
-    return _scenario(obstacles=obstacles, robots=[{"name": "a", "start": [3, 5, 0], "goal": [9, 5], "size": 0.2}])
+    return make_scenario(obstacles=obstacles, start=(3, 5, 0), goal=(9, 5))
 
 
 def _oncoming():
@@ -182,7 +174,7 @@ def _oncoming():
 
 
 def test_short_lead_is_no_longer_than_the_early_one():
-    sc = _scenario()
+    sc = make_scenario(**ACROSS)
     cons = ConstraintSet([_crosser()])
     early = _lead(sc, cons)
     short = _lead(sc, cons, shape="short")
@@ -207,7 +199,7 @@ def test_short_lead_is_no_longer_than_the_early_one():
 
 @pytest.mark.parametrize("shape", ["early", "short"])
 def test_lead_that_does_not_back_off_and_its_fallback(shape):
-    sc = _scenario()
+    sc = make_scenario(**ACROSS)
     field = CostToGo.for_robot(sc, sc.robots[0])
     lead = _lead(sc, ConstraintSet([_crosser()]), shape=shape, retreat=0.05)
     assert lead is not None and np.allclose(lead.xy[-1], [9, 5])
@@ -225,77 +217,12 @@ def test_lead_that_does_not_back_off_and_its_fallback(shape):
     assert (np.max(np.abs(lead.xy - q), axis=1) - 0.4 - b.margin)[1:-1].min() > 0.1
 
 
-@pytest.mark.parametrize("ny", [1, 7, 63, 64, 65, 130])
-def test_pack_round_trip(ny):
-    m = np.random.default_rng(ny).random((3, 5, ny)) > 0.5
-    P = pack(m)
-    assert P.dtype == np.uint64 and P.shape == (3, 5, (ny + 63) // 64)
-    assert np.array_equal(unpack(P, ny), m)
-
-
-def _allow_of(F, retreat):
-    A = lead_reference.allow_of(F, retreat)
-    P = np.ones((9,) + F.shape, bool)
-    for (di, dj), M in A.items():
-        P[3 * (di + 1) + dj + 1] = M
-    return A, pack(P)
-
-
-@pytest.mark.parametrize("seed", range(12))
-def test_lead_kernels_match_the_numpy_reference(seed):
-    """The bit-packed sweep, shortest walk and walk back give exactly what plain numpy on boolean grids gives
-    (random grids across word boundaries, moving boxes, holds, slack layers, restricted steps)."""
-    rng = np.random.default_rng(seed)
-    found = 0
-    for _ in range(6):
-        nx, ny = int(rng.integers(4, 40)), int(rng.choice([5, 31, 64, 65, 90, 140]))
-        free = rng.random((nx, ny)) > rng.uniform(0.0, 0.2)
-        M, C = int(rng.integers(5, 90)), int(rng.integers(0, 8))
-        ilo = rng.integers(0, nx, (C, M + 1))
-        ihi = np.minimum(ilo + rng.integers(-1, 4, (C, M + 1)), nx - 1)
-        jlo = rng.integers(0, ny, (C, M + 1))
-        jhi = np.minimum(jlo + rng.integers(-1, 70, (C, M + 1)), ny - 1)
-        act = (rng.random((C, M + 1)) > 0.3) & (ihi >= ilo) & (jhi >= jlo)
-        cells = np.argwhere(free)
-        start = tuple(int(v) for v in cells[rng.integers(len(cells))])
-        goal = tuple(int(v) for v in cells[rng.integers(len(cells))])
-        m0 = int(rng.integers(0, 4))
-        m_hold = m0 + int(rng.integers(0, 6))
-        tau, t_park, extra = 0.25, float(rng.uniform(0, 10)), int(rng.choice([0, 0, 3, 12]))
-        F = rng.uniform(0, 30, (nx, ny))
-        A_ref, A_pk = _allow_of(F, float(rng.choice([0.0, 0.5, 5.0])))
-        for restricted in (False, True):
-            allow_ref, allow_pk = (A_ref, A_pk) if restricted else (None, None)
-            ref = lead_reference.sweep(
-                free, (lambda m: lead_reference.blocked_of(free.shape, ilo, ihi, jlo, jhi, act, m)) if C else
-                (lambda m: None), start, goal, m0, M, m_hold, tau, t_park, allow_ref, extra)
-            layers = np.empty((M - m0 + 1, nx, (ny + 63) // 64), np.uint64)
-            blocked = np.empty((M + 1, nx, (ny + 63) // 64), np.uint64)
-            have = np.zeros(M + 1, bool)
-            none = np.zeros((9, 1, 1), np.uint64)
-            n = kernels.lead_sweep(pack(free), none if allow_pk is None else allow_pk, restricted, blocked, have,
-                                   ilo, ihi, jlo, jhi, act, C > 0, start[0], start[1], goal[0], goal[1], m0, M,
-                                   m_hold, tau, t_park, extra, layers)
-            if ref is None:
-                assert n == 0
-                continue
-            found += 1
-            assert n == len(ref)
-            assert np.array_equal(unpack(layers[:n], ny), np.array(ref))
-            path = _shortest_walk(layers[:n], start, goal, allow_pk, ny=ny)
-            assert np.array_equal(path, lead_reference.shortest_walk(ref, start, goal, allow_ref))
-            back = np.empty((n, 2), np.int64)
-            kernels.lead_walk_back(layers[:n], n, goal[0], goal[1], F, 0.2, none if allow_pk is None else allow_pk,
-                                   restricted, back)
-            assert np.array_equal(back, lead_reference.walk_back(ref, goal, F, 0.2, allow_ref))
-    assert found > 0
-
-
 @pytest.mark.parametrize("seed", range(4))
 def test_whole_leads_match_the_numpy_reference(seed):
     """SpaceTimeLead.build equals the numpy build (stlplan.guide_reference) on random crowds, every shape."""
     rng = np.random.default_rng(100 + seed)
-    sc = _pocket_corridor() if seed == 0 else _scenario(obstacles=[{"type": "box", "center": [5, 5], "size": [1, 3]}])
+    sc = (_pocket_corridor() if seed == 0 else
+          make_scenario(**ACROSS, obstacles=[{"type": "box", "center": [5, 5], "size": [1, 3]}]))
     r = sc.robots[0]
     items = []
     for k in range(int(rng.integers(3, 9))):
