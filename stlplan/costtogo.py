@@ -9,10 +9,11 @@ so in free space it overestimates Euclidean distance by at most 2.8 %) and
 queried with bilinear interpolation. The Dijkstra runs compiled on the grid
 itself (:func:`grid_distances`, compiled); :func:`grid_distances_scipy`, the
 same search as a sparse graph for scipy, is its reference (equal to the
-last bit in the tests) and cost about 3x more on the indoor lab. Cells blocked for the footprint carry
-the value of the nearest free cell plus the distance to it, so the field is
-continuous and still points out of obstacles. Without static obstacles the
-field is the exact Euclidean distance (no grid).
+last bit in the tests) and slower (docs/decisions/015-compiled-kernels.md).
+Cells blocked for the footprint carry the value of the nearest free cell
+plus the distance to it, so the field is continuous and still points out of
+obstacles. Without static obstacles the field is the exact Euclidean
+distance (no grid).
 
 Examples
 --------

@@ -95,8 +95,8 @@ def rollout_commands(S0: np.ndarray, cmd: np.ndarray, steps: int, h: float, lim:
     steps : number of steps of length ``h``.
     lim : the robot's :class:`~stlplan.scenario.Unicycle` limits.
 
-    backend : ``"compiled"`` (:func:`stlplan.kernels.rollout`, ~10x faster on small batches) or
-        ``"numpy"`` (the reference).
+    backend : ``"compiled"`` (:func:`stlplan.kernels.rollout`, much faster on cBOT's small batches,
+        docs/decisions/015-compiled-kernels.md) or ``"numpy"`` (the reference).
 
     Returns
     -------

@@ -43,11 +43,10 @@ half-turn takes 4.5 s, and it has no reverse gear):
   (whose sweep comes first and bounds it), else the unrestricted one:
   backing into a pocket is sometimes the only way.
 
-In the crowded calls of a 50-robot cross-hall (30-48 constraints) a
-short, non-retreating lead (two sweeps and the walk) costs 2.2 ms on
-average, against 11.6 ms with numpy slicing on boolean grids, the same
-leads (``bench/bench_leads.py``, bench/RESULTS.md section 9); cBOT uses
-it in crowded calls only (``CBOTParams.crowd``).
+The compiled bit-set sweeps make a lead several times cheaper than numpy
+slicing on boolean grids (docs/decisions/015-compiled-kernels.md); cBOT
+uses the short, non-retreating lead in crowded calls only
+(``CBOTParams.crowd``, docs/decisions/010-crowded-low-level-calls.md).
 
 The lead is optimistic (it ignores the unicycle's turning and acceleration
 limits and checks only at layer instants), so it is a *cost*, never a

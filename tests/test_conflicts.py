@@ -235,7 +235,7 @@ def test_fifty_robots_thousand_steps_is_fast():
         fast = detect_conflicts(sc, grid=grid)
     per = (time.perf_counter() - t0) / 5
     assert fast == detect_conflicts(sc, grid=grid, method="naive")
-    assert per < 0.1  # milliseconds in practice (bench/bench_conflicts.py); generous for CI
+    assert per < 0.1  # milliseconds in practice (docs/decisions/017-conflict-detection-method.md); generous for CI
 
 
 # --------------------------------------------------------------------------- bad arguments

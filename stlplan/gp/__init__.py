@@ -9,16 +9,21 @@ overhead on tiny matrices rather than for asymptotics:
 
 * LAPACK is called through :mod:`scipy.linalg.lapack` (``dpotrf``, ``dpotrs``,
   ``dtrtri``), which is the routine :func:`scipy.linalg.cholesky` and
-  :func:`scipy.linalg.cho_solve` end up in, minus ~5 us of wrapper overhead
-  per call.
+  :func:`scipy.linalg.cho_solve` end up in, minus their wrappers' per-call
+  overhead.
 * ``L^{-1}`` is formed once per fit (an ``n x n`` triangular inverse), so a
   prediction's ``v = L^{-1} k(X, x*)`` is a matrix product instead of a
-  triangular solve with ``m`` right-hand sides (about 3x faster for
-  ``n=20, m=200``).  Only the predictive variance's diagonal is ever formed.
+  triangular solve with ``m`` right-hand sides, the faster form at cBOT's
+  sizes.  Only the predictive variance's diagonal is ever formed.
 * Squared distances are built one input dimension at a time from scaled,
   contiguous coordinates (fastest layout for ``d = 2``).
 * Tiny matrices are much slower with several BLAS threads: wrap the whole
   plan in :func:`single_threaded_blas`.
+
+Why this design (an own dense GP, one BLAS thread, one GP per model), with
+the measurements against scikit-learn: docs/decisions/002-gaussian-processes.md;
+the compiled forms: docs/decisions/015-compiled-kernels.md and
+docs/decisions/016-compiled-bfgs-hyperparameter-steps.md.
 
 Model
 -----

@@ -24,21 +24,21 @@ def single_threaded_blas(*, rescan=False):
         def run_plan(problem): ...
 
     Cost of entering and leaving: threadpoolctl finds the BLAS libraries by
-    scanning every shared library loaded in the process, which costs about
-    0.3-1 ms (measured: 0.25-1.0 ms on a 2-CPU Skylake VM with numpy's and
-    scipy's OpenBLAS, i.e. several GP fit+predicts) -- that is what a plain
+    scanning every shared library loaded in the process, which costs as much
+    as several GP fit+predicts -- that is what a plain
     ``threadpool_limits(1)`` pays on *every* entry.  This function scans once
     (on first use, or when ``rescan=True``) and keeps the
     ``ThreadpoolController``; later entries only get/set the thread counts,
-    about 10 us per enter+exit.  Libraries loaded after the scan (e.g. a
-    BLAS pulled in by a later import) are not limited unless you pass
-    ``rescan=True``; numpy's and scipy's BLAS, the ones this module uses, are
-    already loaded when it is imported.
+    which is far cheaper (both costs: docs/decisions/002-gaussian-processes.md).
+    Libraries loaded after the scan (e.g. a BLAS pulled in by a later import)
+    are not limited unless you pass ``rescan=True``; numpy's and scipy's BLAS,
+    the ones the GP uses, are already loaded when :mod:`stlplan.gp` is
+    imported.
 
     Parameters
     ----------
     rescan : bool, default False
-        Rescan the loaded libraries (the ~0.3-1 ms cost) before limiting.
+        Rescan the loaded libraries (the scan's cost again) before limiting.
     """
     global _BLAS_CONTROLLER
     if _BLAS_CONTROLLER is None or rescan:

@@ -60,7 +60,7 @@ def _cholesky(K):
     Returns ``(L, jitter)``; ``K`` is not modified.  Raises SolverError when
     even the largest jitter fails.
     """
-    from scipy.linalg import lapack  # (imported on first use: ~0.2 s that most plans never need)
+    from scipy.linalg import lapack  # (imported on first use; its cost: docs/decisions/020-kernels-ahead-of-time.md)
 
     L, info = lapack.dpotrf(K, lower=1, clean=1)
     if info == 0:

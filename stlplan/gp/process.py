@@ -120,7 +120,7 @@ class GaussianProcess:
         )
         g = None
         if grad:
-            Linv, _ = lapack.dtrtri(L, lower=1)  # (dpotri is ~5x slower at n=20)
+            Linv, _ = lapack.dtrtri(L, lower=1)  # L^-1, not dpotri's K^-1: predict reuses it (see _finish)
             W = alpha @ alpha.T
             Ki = Linv.T @ Linv
             W -= q * Ki
@@ -187,10 +187,10 @@ class GaussianProcess:
             ``"bfgs"``: the same budget of compiled quasi-Newton iterations
             (:func:`stlplan.kernels.gp.optimize_theta`: BFGS steps projected
             onto the bounds, a backtracking and extrapolating line search),
-            about 10x cheaper on cBOT's ~10-point windows and as good there
-            (bench/RESULTS.md, section 10); L-BFGS-B, whose first step
-            explores further, is the more robust choice for large or badly
-            scaled problems.
+            much cheaper on cBOT's ~10-point windows and as good there
+            (docs/decisions/016-compiled-bfgs-hyperparameter-steps.md);
+            L-BFGS-B, whose first step explores further, is the more robust
+            choice for large or badly scaled problems.
             ``"grid"``: evaluate the LML (batched) for every lengthscale in
             ``grid`` and keep the best; signal and noise variance stay at
             their start values.  In both cases the start point is among the
@@ -271,7 +271,7 @@ class GaussianProcess:
                 best[0], best[1], best[2] = f, th, core
             return f, -core[1][:nfree]
 
-        from scipy.optimize import minimize  # (imported on first use: ~0.2 s)
+        from scipy.optimize import minimize  # (imported on first use: most plans never need it)
 
         minimize(
             fun,
