@@ -25,8 +25,9 @@ from stlplan.envs import make_env
 from stlplan.geometry import World, pair_clearance
 from stlplan.gp import GaussianProcess, fit_many, single_threaded_blas
 from stlplan.planners import warm_up
-from stlplan.planners.cbot import CBOTParams, _Problem
-from stlplan.planners.prioritized import trajectory_constraint
+from stlplan.planners.cbot_params import CBOTParams
+from stlplan.planners.cbot_search import CBOTQuery
+from stlplan.planners.team import trajectory_constraint
 
 
 def per_call(f, n):
@@ -44,7 +45,7 @@ def main():
     sc = make_env("cross-hall", 50, 0)
     rng = np.random.default_rng(0)
     # the others' plans: straight-line motions at 0.5 m/s from their starts to their goals
-    from stlplan.planners.base import LowLevelPlan
+    from stlplan.planners import LowLevelPlan
     from stlplan.result import Status
 
     plans = {}
@@ -56,7 +57,7 @@ def main():
         plans[q] = LowLevelPlan(Status.SOLVED, t, S)
     cons = ConstraintSet([trajectory_constraint(sc, q, p) for q, p in plans.items()])
     r = sc.robots[0]
-    pb = _Problem(r, sc, cons, CBOTParams())
+    pb = CBOTQuery(r, sc, cons, CBOTParams())
     S0 = np.r_[r.start_xy, 0.3, 0.5, 0.0]
     X = rollout_commands(S0, rng.uniform([-0.2, -1], [1.0, 1], (11, 2)), 30, sc.dt, r.dynamics)
     tk = sc.dt * (50 + np.arange(31))

@@ -46,7 +46,7 @@ def main(argv=None):
 
     guide.SpaceTimeLead.build = classmethod(recording)
     with single_threaded_blas():
-        make_planner("stlcbot", shorten_time=0.0).solve(sc, seed=a.seed, time_limit=60.0)
+        make_planner("stlcbot", **{"shorten.time": 0.0}).solve(sc, seed=a.seed, time_limit=60.0)
     guide.SpaceTimeLead.build = classmethod(build)
     sets = {id(c[1]): c[1] for c in calls}
 

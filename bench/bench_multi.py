@@ -62,13 +62,11 @@ def _run_one(env, n, seed, planner, time_limit, q, params=None):
 
 
 def _warm_up():
-    """Import everything and compile numba's rollouts once in the parent: forked runs inherit them."""
-    from stlplan.envs import make_env
-    from stlplan.planners import make_planner
+    """Every planner's one-time start-up (kernels, imports) in the parent: forked runs inherit it."""
+    from stlplan.planners import warm_up
 
-    sc = make_env("empty", 1, 0)
-    make_planner("cbot").plan(sc.robots[0], sc, seed=0, deadline=5.0)
-    make_planner("rrt").plan(sc.robots[0], sc, seed=0, deadline=1.0)
+    warm_up()
+    import stlplan.envs  # noqa: F401
     import stlplan.verify  # noqa: F401
 
 

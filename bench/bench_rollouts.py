@@ -1,7 +1,9 @@
-"""RK4 unicycle rollouts: numba kernel against the numpy one (same results), batch x steps.
+"""RK4 unicycle rollouts: the compiled kernel against the numpy reference (same results), batch x steps.
 
 Usage: ``python bench/bench_rollouts.py``; prints a markdown table (microseconds per call).
 """
+
+import argparse
 
 import time
 
@@ -16,7 +18,7 @@ def bench(B, steps, backend, reps=200):
     rng = np.random.default_rng(0)
     S0 = np.array([0.0, 0.0, 0.3, 0.5, 0.1])
     cmd = rng.uniform([0, -0.7], [1, 0.7], (B, 2))
-    rollout_commands(S0, cmd, steps, 0.1, lim, backend=backend)  # compile / warm
+    rollout_commands(S0, cmd, steps, 0.1, lim, backend=backend)  # warm
     t = time.perf_counter()
     for _ in range(reps):
         rollout_commands(S0, cmd, steps, 0.1, lim, backend=backend)
@@ -24,7 +26,8 @@ def bench(B, steps, backend, reps=200):
 
 
 if __name__ == "__main__":
-    print("| batch x steps | numba [us] | numpy [us] | ratio |\n|---|---:|---:|---:|")
+    argparse.ArgumentParser(description=__doc__).parse_args()
+    print("| batch x steps | compiled [us] | numpy [us] | ratio |\n|---|---:|---:|---:|")
     for B, steps in ((11, 20), (200, 10), (1000, 20)):
-        a, b = bench(B, steps, "auto"), bench(B, steps, "numpy")
+        a, b = bench(B, steps, "compiled"), bench(B, steps, "numpy")
         print(f"| {B} x {steps} | {a:.0f} | {b:.0f} | {b / a:.1f}x |")

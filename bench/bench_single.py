@@ -14,7 +14,7 @@ Usage::
     python bench/bench_single.py                      # 100 queries, 10 s limit
     python bench/bench_single.py --queries 20 --planners cbot
     python bench/bench_single.py --json bench/out/single.json
-    python bench/bench_single.py --queries 30 --planners cbot,nc --variant 'nc=cbot:{"connect_dist": 0}'
+    python bench/bench_single.py --queries 30 --planners cbot,nc --variant 'nc=cbot:{"connect.dist": 0}'
 
 The cost-to-go field of a query is built inside the first plan of that
 scenario and counts in its planning time.
@@ -115,7 +115,7 @@ def main(argv=None):
     ap.add_argument("--envs", default=",".join(ENV_NAMES))
     ap.add_argument("--json", default=None, help="also write the raw records here")
     ap.add_argument("--variant", action="append", default=[], metavar="LABEL=NAME:JSON",
-                    help="a planner with parameters, e.g. 'cbot-noconnect=cbot:{\"connect_dist\": 0}'; "
+                    help="a planner with parameters, e.g. 'cbot-noconnect=cbot:{\"connect.dist\": 0}'; "
                          "run it by putting LABEL in --planners")
     a = ap.parse_args(argv)
     planners = a.planners.split(",")

@@ -11,8 +11,8 @@ how many seeds succeeded within the budget and their median time.
 
 Usage::
 
-    python bench/pp_hard_calls.py --variants '{}' '{"lead_weight": 4.0}' \\
-        '{"lead_weight": 4.0, "lookahead_time": 3.0}' --calls 2 --seeds 8 --budget 3
+    python bench/pp_hard_calls.py --variants '{}' '{"lead.weight": 4.0}' \\
+        '{"lead.weight": 4.0, "window.lookahead_time": 3.0}' --calls 2 --seeds 8 --budget 3
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ class _Stop(Exception):
 
 def record_calls(env: str, n: int, seed: int, time_limit: float):
     """(scenario, calls): the low-level calls of one PPcBOT solve up to and including its first failure."""
-    import stlplan.planners.prioritized as pp
+    import stlplan.planners.team as pp
     from stlplan.envs import make_env
     from stlplan.planners import make_planner
 
@@ -66,8 +66,8 @@ def main(argv=None):
     from threadpoolctl import threadpool_limits
 
     from stlplan.planners import warm_up
-    from stlplan.planners.base import Deadline
-    from stlplan.planners.prioritized import Team, low_level_for
+    from stlplan.planners import Deadline
+    from stlplan.planners.team import Team, team_low_level
 
     env, n, seed = a.case.split(":")
     warm_up()
@@ -79,7 +79,7 @@ def main(argv=None):
         for r, cons, s, _ in calls[-a.calls:]:
             cells = []
             for v in a.variants:
-                low = low_level_for("cbot", json.loads(v), len(sc.robots), 4)
+                low = team_low_level("cbot", json.loads(v), len(sc.robots), 4)
                 times = []
                 for k in range(a.seeds):
                     team = Team(sc, low, Deadline(a.budget), a.budget)

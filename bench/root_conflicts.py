@@ -26,16 +26,16 @@ def main(argv=None):
     from stlplan.envs import make_env
     from stlplan.gp import single_threaded_blas
     from stlplan.planners import warm_up
-    from stlplan.planners.base import Deadline
-    from stlplan.planners.kcbs import KCBSParams
-    from stlplan.planners.prioritized import Team, derive_seed, low_level_for
+    from stlplan.planners import Deadline, derive_seed
+    from stlplan.planners.kcbs_params import KCBSParams
+    from stlplan.planners.team import Team, team_low_level
 
     warm_up()
     print("| case | root (s) | conflicts | pairs | per robot |\n|---|---|---|---|---|")
     for case in a.cases.split(","):
         env, n, seed = case.split(":")
         sc = make_env(env, int(n), int(seed))
-        low = low_level_for(a.low_level, {}, len(sc.robots), KCBSParams.small_team)
+        low = team_low_level(a.low_level, {}, len(sc.robots), KCBSParams.small_team)
         team = Team(sc, low, Deadline(600.0), KCBSParams.low_level_time)
         t = time.perf_counter()
         with single_threaded_blas():

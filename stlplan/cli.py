@@ -82,12 +82,12 @@ def _os_message(e: OSError) -> str:
 
 
 def parse_param(text: str) -> tuple[str, object]:
-    """``key=value`` -> (key, value); the value is read as JSON (``0.3``, ``true``,
-    ``null``, ``"x"``, ``[1, 2]``) and kept as a plain string when it is not JSON."""
+    """``key=value`` -> (key, value); the key may be dotted (``lead.weight``); the value is read as JSON
+    (``0.3``, ``true``, ``null``, ``"x"``, ``[1, 2]``) and kept as a plain string when it is not JSON."""
     key, sep, raw = text.partition("=")
     key = key.strip()
-    if not sep or not key or not key.replace("_", "a").isalnum():
-        raise CLIError(f"--param {text!r}: expected key=value (e.g. window_scale=0.8)")
+    if not sep or not key or not all(part.replace("_", "a").isalnum() for part in key.split(".")):
+        raise CLIError(f"--param {text!r}: expected key=value (e.g. window.scale=0.8)")
     try:
         val = json.loads(raw)
     except json.JSONDecodeError:
@@ -117,18 +117,6 @@ def _load_result(path):
     return load_result(path)
 
 
-def _optional(module: str):
-    """Import ``stlplan.<module>``; a missing one is a clear one-line error, not a crash."""
-    import importlib
-
-    try:
-        return importlib.import_module(f"{__package__}.{module}")
-    except ModuleNotFoundError as e:
-        if e.name != f"{__package__}.{module}":
-            raise
-        raise CLIError(f"stlplan.{module} is not available in this installation") from None
-
-
 def _scenario_line(sc) -> str:
     n, m = sc.n_robots, len(sc.obstacles)
     s = f"{sc.name} ({n} robot{'s' * (n != 1)}, {m} obstacle{'s' * (m != 1)}"
@@ -147,18 +135,15 @@ def _total_length(res) -> float:
 
 # --------------------------------------------------------------------------- subcommands
 def cmd_solve(args) -> int:
-    from .planners.base import make_planner
+    from .planners import make_planner
     from .result import Status
 
     sc = _load_scenario(args.scenario)
     out = _check_output(args.output)
     params = dict(parse_param(p) for p in (args.param or []))
-    try:
-        planner = make_planner(args.planner, **params)
-    except (ValueError, TypeError) as e:
-        raise CLIError(str(e)) from None
     if args.time_limit is not None and not args.time_limit > 0:
         raise CLIError("--time-limit must be > 0")
+    planner = make_planner(args.planner, **params)
     res = planner.solve(sc, seed=args.seed, time_limit=args.time_limit)
     from .result import save_result
 
@@ -175,7 +160,9 @@ def cmd_solve(args) -> int:
     if res.status != Status.SOLVED:
         return EXIT_FAIL
     if args.verify:
-        rep = _optional("verify").verify(sc, res)
+        from .verify import verify
+
+        rep = verify(sc, res)
         for ln in rep.summary_lines():
             _out(ln)
         return EXIT_OK if rep.success else EXIT_FAIL
@@ -183,23 +170,16 @@ def cmd_solve(args) -> int:
 
 
 def cmd_planners(args) -> int:
-    from .planners.base import make_planner, planner_info
+    from .planners.registry import available, planner_info
 
     info = planner_info()
-    if not info:
-        _out("no planners registered")
-        return EXIT_OK
-    w = max(len("NAME"), *(len(n) for n, _ in info))
+    w = max(len("NAME"), *(len(p.name) for p in info))
     _out(f"{'NAME':<{w}}  SUMMARY")
-    for name, summary in info:
-        _out(f"{name:<{w}}  {_one_line(summary) if summary else '-'}")
+    for p in info:
+        missing = "" if available(p) else f" (unavailable: needs {', '.join(p.requires)})"
+        _out(f"{p.name:<{w}}  {_one_line(p.summary) or '-'}{missing}")
         if args.params:
-            try:
-                pd = make_planner(name).params_dict()
-            except Exception as e:  # a planner that cannot be built still gets listed
-                _out(f"{'':<{w}}    (parameters unavailable: {_one_line(e)})")
-                continue
-            for k, v in pd.items():
+            for k, v in p.defaults().items():
                 _out(f"{'':<{w}}    --param {k}={json.dumps(v, default=str)}")
     return EXIT_OK
 
@@ -207,7 +187,9 @@ def cmd_planners(args) -> int:
 def cmd_verify(args) -> int:
     sc = _load_scenario(args.scenario)
     res = _load_result(args.result)
-    rep = _optional("verify").verify(sc, res)
+    from .verify import verify
+
+    rep = verify(sc, res)
     if args.json:
         from .jsonio import to_jsonable
 
@@ -224,49 +206,20 @@ def cmd_validate(args) -> int:
     return EXIT_OK
 
 
-def _call_flexibly(fn, first, **kw):
-    """``fn(first, **kw)`` passing only the keywords ``fn`` accepts (envs' signatures may vary)."""
-    import inspect
-
-    try:
-        sig = inspect.signature(fn)
-    except (TypeError, ValueError):
-        return fn(first, **kw)
-    if not any(p.kind is p.VAR_KEYWORD for p in sig.parameters.values()):
-        kw = {k: v for k, v in kw.items() if k in sig.parameters}
-    return fn(first, **kw)
-
-
 def cmd_scenario_make(args) -> int:
-    envs = _optional("envs")
-    from .scenario import Scenario, save_scenario, scenario_to_dict
+    from . import envs
+    from .scenario import save_scenario, scenario_to_dict
 
-    names = list(getattr(envs, "ENV_NAMES", []))
-    if names and args.env not in names:
-        raise CLIError(f"--env: unknown environment {args.env!r} (known: {', '.join(names)})")
+    if args.env not in envs.ENV_NAMES:
+        raise CLIError(f"--env: unknown environment {args.env!r} (known: {', '.join(envs.ENV_NAMES)})")
     if args.robots is not None and args.robots < 1:
         raise CLIError("--robots must be >= 1")
     out = _check_output(args.output) if args.output else None
-    from .errors import StlplanError
-
     opts = dict(parse_param(p) for p in (args.option or []))
-    if args.query and not hasattr(envs, "make_query"):
-        raise CLIError("--query: this version of stlplan.envs has no make_query")
-    try:
-        if args.query:
-            sc = _call_flexibly(envs.make_query, args.env, seed=args.seed, **opts)
-        else:
-            sc = _call_flexibly(envs.make_env, args.env, n_robots=args.robots, seed=args.seed, **opts)
-    except StlplanError:
-        raise
-    except (ValueError, KeyError) as e:  # e.g. an unknown environment or too many robots
-        raise CLIError(f"scenario make: {_one_line(e)}") from None
-    except TypeError as e:  # an unknown --option name
-        if not opts:
-            raise
-        raise CLIError(f"scenario make: {_one_line(e)}") from None
-    if isinstance(sc, tuple):  # a query may come with extra data; the scenario is the first item
-        sc = next((x for x in sc if isinstance(x, Scenario)), sc[0])
+    if args.query:
+        sc = envs.make_query(args.env, args.seed, **opts)
+    else:
+        sc = envs.make_env(args.env, args.robots, args.seed, **opts)
     if args.name:
         from dataclasses import replace
 
@@ -411,7 +364,7 @@ exit codes: 0 ok, 1 not solved / not verified, 2 bad input (one line on stderr),
              "A result is written for every outcome (solved, failed, timeout, error).",
              """examples:
   stlplan solve s.json --planner stlcbot -o r.json
-  stlplan solve s.json --planner cbot --seed 3 --time-limit 10 --param window_scale=0.8 -o r.json
+  stlplan solve s.json --planner cbot --seed 3 --time-limit 10 --param window.scale=0.8 -o r.json
   stlplan solve s.json --planner rrt -o r.json --verify
 
 --param values are JSON (0.3, 10, true, null, "text"); anything else is taken as a string.

@@ -28,8 +28,6 @@ __all__ = ["run_demo", "pick_planner", "robot_table", "PAPER"]
 
 DEFAULT_PLANNER = "stlcbot"
 #: Preference order when ``stlcbot`` is not registered: multi-robot STL planners first.
-FALLBACK_ORDER = ("stlcbot", "stlkcbs", "stl-kcbs", "kcbs", "cbot", "prioritized", "rrt", "stgcs", "milp")
-
 #: The paper's indoor experiment (section VI-A): per robot (path length [m], mean speed [m/s]).
 PAPER = {
     "robots": {"r0": (2.933, 0.16), "r1": (4.73, 0.18), "r2": (3.84, 0.16)},
@@ -38,24 +36,9 @@ PAPER = {
 }
 
 
-def pick_planner(requested: str | None) -> tuple[str, str]:
-    """The planner to run and a note ('' unless a fallback was taken).
-
-    ``requested`` None means ``stlcbot``, falling back to the best registered
-    planner when it is missing; an explicitly requested name is used as is.
-    """
-    from .errors import SolverError
-    from .planners.base import planner_names
-
-    if requested is not None:
-        return requested, ""
-    names = planner_names()
-    if DEFAULT_PLANNER in names:
-        return DEFAULT_PLANNER, ""
-    if not names:
-        raise SolverError("no planner is registered (stlplan.planners is empty)")
-    best = next((n for n in FALLBACK_ORDER if n in names), names[0])
-    return best, f"planner {DEFAULT_PLANNER!r} is not registered; using {best!r} instead"
+def pick_planner(requested: str | None) -> str:
+    """The planner to run: ``requested``, or :data:`DEFAULT_PLANNER`."""
+    return DEFAULT_PLANNER if requested is None else requested
 
 
 def _min_clearance(scenario, result) -> dict[str, float]:
@@ -112,17 +95,14 @@ def _fmt(v: float, nd: int) -> str:
 
 def run_demo(out: str | Path = "demo", planner: str | None = None, seed: int = 0, time_limit: float = 60.0,
              gif: bool = True, stream=None) -> int:
-    """Run the demo; returns 0 when the plan is solved and verified, else 1
-    (also when :mod:`stlplan.verify` is missing: an unchecked plan is no success).
+    """Run the demo; returns 0 when the plan is solved and verified, else 1.
 
     Raises
     ------
-    SolverError
-        No planner is registered.
-    ValueError
-        Via :func:`stlplan.planners.base.make_planner`: an unknown planner.
+    ParameterError
+        An unknown planner (:func:`stlplan.planners.make_planner`).
     """
-    from .planners.base import make_planner
+    from .planners import make_planner
     from .result import Status, save_result
     from .scenario import indoor_lab, save_scenario
 
@@ -131,13 +111,8 @@ def run_demo(out: str | Path = "demo", planner: str | None = None, seed: int = 0
     def say(s: str = "") -> None:
         print(s, file=w, flush=True)
 
-    name, note = pick_planner(planner)
-    try:
-        pl = make_planner(name)
-    except ValueError as e:
-        from .errors import SolverError
-
-        raise SolverError(str(e)) from None
+    name = pick_planner(planner)
+    pl = make_planner(name)
     sc = indoor_lab()
     outdir = Path(out)
     outdir.mkdir(parents=True, exist_ok=True)
@@ -146,31 +121,21 @@ def run_demo(out: str | Path = "demo", planner: str | None = None, seed: int = 0
 
     say(f"stlplan demo: the paper's indoor lab ({sc.name}: {sc.n_robots} robots, {len(sc.obstacles)} obstacles, "
         f"{sc.bounds[2] - sc.bounds[0]:g} m x {sc.bounds[3] - sc.bounds[1]:g} m)")
-    if note:
-        say(f"note: {note}")
     say(f"planner {name}, seed {seed}, time limit {time_limit:g} s")
     save_scenario(sc, paths["scenario"])
-    from .planners import warm_up
-
-    warm = warm_up()  # one-time compilation (numba) and imports stay out of the planning time
-    res = pl.solve(sc, seed=seed, time_limit=time_limit)
+    res = pl.solve(sc, seed=seed, time_limit=time_limit)  # its start-up (kernels, imports) is not planning time
     save_result(res, paths["result"])
-    say(f"status: {res.status.value} in {res.runtime_s * 1000:.0f} ms of planning (after {warm:.2f} s of one-time "
-        "warm-up)" + (f" ({res.message})" if res.message else ""))
+    say(f"status: {res.status.value} in {res.runtime_s * 1000:.0f} ms of planning (after "
+        f"{res.stats.get('startup_s', 0.0):.2f} s of one-time start-up)" + (f" ({res.message})" if res.message else ""))
 
     rep = None
     if res.status == Status.SOLVED:
-        try:
-            from .verify import verify
-        except ModuleNotFoundError as e:
-            if e.name != f"{__package__}.verify":
-                raise
-            say("verify: stlplan.verify is not available; the plan is NOT independently checked")
-        else:
-            rep = verify(sc, res)
-            say(f"verify: {'success' if rep.success else 'FAILED'}")
-            for ln in rep.summary_lines():
-                say(f"  {ln}")
+        from .verify import verify
+
+        rep = verify(sc, res)
+        say(f"verify: {'success' if rep.success else 'FAILED'}")
+        for ln in rep.summary_lines():
+            say(f"  {ln}")
 
     meta = sc.meta or {}
     paper_total = float(meta.get("paper_path_length_total", PAPER["path_length_total"]))

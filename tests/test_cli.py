@@ -72,7 +72,7 @@ def fake_planners():
     """Two registered test doubles: ``_test_fail`` (gives up) and ``_test_hand`` (the trapezoid)."""
     from stlplan.planners import base
 
-    @dataclass
+    @dataclass(frozen=True)
     class Params:
         effort: int = 1
 
@@ -88,12 +88,14 @@ def fake_planners():
         def _solve(self, scenario, *, seed, deadline):
             return Result(scenario.name, self.name, Status.SOLVED, [trapezoid(r.name) for r in scenario.robots])
 
-    base._load_all()
-    base.register("_test_fail", params=Params)(FailPlanner)
-    base.register("_test_hand", params=Params)(HandPlanner)
+    FailPlanner.Params = HandPlanner.Params = Params
+    from stlplan.planners import register, unregister
+
+    register("_test_fail", FailPlanner, summary="Always gives up (test double).")
+    register("_test_hand", HandPlanner, summary="Returns the hand-made trapezoid plan (test double).")
     yield
-    base._REGISTRY.pop("_test_fail", None)
-    base._REGISTRY.pop("_test_hand", None)
+    unregister("_test_fail")
+    unregister("_test_hand")
 
 
 def run(capsys, *argv):
@@ -201,7 +203,7 @@ def test_planners_table(capsys, fake_planners):
 
 
 def test_solve_with_a_registered_planner(capsys, tmp_path):
-    from stlplan.planners.base import planner_names
+    from stlplan.planners import planner_names
 
     names = [n for n in planner_names() if not n.startswith("_")]
     if not names:
@@ -239,8 +241,8 @@ def test_solve_solved_and_failed(capsys, files, fake_planners):
                                           (["-p", "_test_fail", "--param", "effort"], "expected key=value"),
                                           (["-p", "_test_fail", "--param", "effort=lots"],
                                            "parameter 'effort' must be int, got 'lots'"),
-                                          (["-p", "cbot", "--param", "window_scale=true"],
-                                           "parameter 'window_scale' must be float, got True"),
+                                          (["-p", "cbot", "--param", "window.scale=true"],
+                                           "parameter 'window.scale' must be float, got True"),
                                           (["-p", "ppcbot", "--param", "reuse=maybe"],
                                            "parameter 'reuse' must be bool, got 'maybe'"),
                                           (["-p", "_test_fail", "--time-limit", "0"], "--time-limit")])
@@ -422,16 +424,14 @@ def test_demo_unknown_planner(capsys, tmp_path):
     assert_one_error_line(err, "no_such_planner")
 
 
-def test_demo_picks_a_fallback(monkeypatch):
-    import stlplan.planners.base as base
+def test_demo_picks_its_planner(capsys, tmp_path):
     from stlplan.demo import pick_planner
 
-    assert pick_planner("rrt") == ("rrt", "")
-    monkeypatch.setattr(base, "planner_names", lambda: ["cbot", "rrt", "stlcbot"])
-    assert pick_planner(None) == ("stlcbot", "")
-    monkeypatch.setattr(base, "planner_names", lambda: ["cbot", "kcbs", "rrt"])
-    name, note = pick_planner(None)
-    assert name == "kcbs" and "'stlcbot' is not registered" in note
+    assert pick_planner("rrt") == "rrt" and pick_planner(None) == "stlcbot"
+    rc = main(["demo", "--planner", "nope", "--out", str(tmp_path / "d")])
+    _, err = capsys.readouterr()
+    assert rc == 2
+    assert_one_error_line(err, "unknown 'nope'")
 
 
 def test_demo_table(fake_planners):
@@ -452,7 +452,7 @@ def test_demo_table(fake_planners):
 
 
 def test_demo_end_to_end(capsys, tmp_path):
-    from stlplan.planners.base import planner_names
+    from stlplan.planners import planner_names
 
     if "stlcbot" not in planner_names():
         pytest.skip("stlcbot not registered yet")

@@ -10,9 +10,11 @@ import pytest
 from stlplan.conflicts import Conflict, detect_conflicts
 from stlplan.constraints import ConstraintSet
 from stlplan.planners import make_planner, planner_names
-from stlplan.planners.base import LowLevelPlan, LowLevelPlanner, register
+from stlplan.errors import ParameterError
+from stlplan.planners import Deadline, LowLevelPlan, LowLevelPlanner, register, unregister
 from stlplan.planners.kcbs import conflict_constraint
-from stlplan.planners.prioritized import endpoint_blocking, priority_order
+from stlplan.planners.ordering import endpoint_blocking, priority_order
+from stlplan.planners.team import Team, team_low_level
 from stlplan.planners.spec import spec_constraints
 from stlplan.result import Status
 from stlplan.scenario import BoxObstacle, Robot, Scenario
@@ -28,12 +30,13 @@ class _StraightParams:
     max_wait: float = 30.0
 
 
-@register("test-straight", params=_StraightParams, summary="test double: straight line, waits at its start")
 class _Straight(LowLevelPlanner):
     """Straight line at constant speed; waits at its start (whole steps) until the line is clear."""
 
-    def plan(self, robot, scenario, constraints=None, *, seed=0, deadline=None, warm=None):
-        cs = constraints or ConstraintSet()
+    Params = _StraightParams
+
+    def _plan(self, robot, scenario, constraints, *, seed, deadline, warm):
+        cs = constraints
         dt = scenario.dt
         a, b = robot.start_xy, robot.goal_xy
         steps = max(1, int(math.ceil(np.hypot(*(b - a)) / (self.params.speed * dt))))
@@ -52,6 +55,13 @@ class _Straight(LowLevelPlanner):
                 S = np.column_stack([xy, np.full(len(t), th), v, np.zeros(len(t))])
                 return LowLevelPlan(Status.SOLVED, t, S, stats={"samples": wait - k0 + 1, "expansions": 1})
         return LowLevelPlan(Status.FAILED, stats={"samples": int(self.params.max_wait / dt)}, message="blocked")
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _test_double():
+    register("test-straight", _Straight, summary="test double: straight line, waits at its start")
+    yield
+    unregister("test-straight")
 
 
 # --------------------------------------------------------------------------- scenarios
@@ -147,11 +157,11 @@ def test_kcbs_stats_and_conflicts_resolved():
 
 
 def test_crossing_resolved_by_a_delay_and_head_on_swap_by_a_replan():
-    # crossing paths: the constrained robot keeps its path and leaves later (cBOT's warm_wait)
+    # crossing paths: the constrained robot keeps its path and leaves later (cBOT's warm.wait)
     sc = _cross()
     res = make_planner("stlcbot").solve(sc, seed=0, time_limit=20.0)
     assert verify(sc, res).success and res.stats.get("delays", 0) >= 1
-    for kw in ({"low_level_params": {"warm_wait": 0.0}}, {"small_team": 1}):  # off, or a "large" team
+    for kw in ({"low_level_params": {"warm.wait": 0.0}}, {"small_team": 1}):  # off, or a "large" team
         off = make_planner("stlcbot", **kw).solve(sc, seed=0, time_limit=20.0)
         assert verify(sc, off).success and "delays" not in off.stats
     # head-on: waiting only postpones the meeting; with delay_check K-CBS replans without waiting
@@ -161,13 +171,12 @@ def test_crossing_resolved_by_a_delay_and_head_on_swap_by_a_replan():
 
 
 def test_large_teams_turn_cbot_extras_off_unless_asked():
-    from stlplan.planners.prioritized import low_level_for
-
-    assert low_level_for("cbot", {}, 3, 4).params.warm_wait > 0
-    big = low_level_for("cbot", {}, 5, 4).params
-    assert big.warm_wait == 0 and big.connect_dist == 0
-    assert low_level_for("cbot", {"connect_dist": 2.0}, 50, 4).params.connect_dist == 2.0
-    assert low_level_for("rrt", {}, 50, 4).name == "rrt"
+    assert team_low_level("cbot", {}, 3, 4).params.warm.wait > 0
+    big = team_low_level("cbot", {}, 5, 4).params
+    assert big.warm.wait == 0 and big.connect.dist == 0
+    assert team_low_level("cbot", {"connect.dist": 2.0}, 50, 4).params.connect.dist == 2.0
+    assert team_low_level("cbot", {"connect": {"dist": 2.0}}, 50, 4).params.warm.wait == 0
+    assert team_low_level("rrt", {}, 50, 4).name == "rrt"
 
 
 # --------------------------------------------------------------------------- with the test double
@@ -196,13 +205,13 @@ def test_low_level_params_pass_through():
         sc, seed=0, time_limit=10.0)
     assert res.status == Status.SOLVED
     assert res.metrics["makespan"] >= 8.0  # 4 m at 0.5 m/s
-    bad = make_planner("kcbot", low_level_params={"no_such_param": 1}).solve(sc, seed=0, time_limit=5.0)
-    assert bad.status == Status.ERROR and "no_such_param" in bad.message
+    with pytest.raises(ParameterError, match="kcbot: parameter low_level_params: unknown parameter 'no_such_param'"):
+        make_planner("kcbot", low_level_params={"no_such_param": 1})
 
 
 def test_parked_owner_constraint_runs_forever():
     sc = _cross()
-    lp = make_planner("test-straight").plan(sc.robots[1], sc, None)
+    lp = make_planner("test-straight").plan(sc.robots[1], sc, None, deadline=Deadline(5.0))
     c_late = Conflict(0, 1, lp.arrival - 0.2, lp.arrival, -0.1)
     assert math.isinf(conflict_constraint(sc, c_late, 1, lp, 0.5).t_e)
     c_early = Conflict(0, 1, 0.5, 1.0, -0.1)
@@ -334,9 +343,6 @@ def test_pp_with_the_double_waits_for_higher_priority():
 
 
 def _team(sc, low="test-straight"):
-    from stlplan.planners.base import Deadline
-    from stlplan.planners.prioritized import Team
-
     return Team(sc, make_planner(low), Deadline(10.0), 5.0)
 
 
@@ -369,7 +375,8 @@ def test_pp_restart_keeps_the_plans_that_are_still_valid():
 
 
 def test_still_valid_checks_guards_and_pairwise_rules():
-    from stlplan.planners.prioritized import start_guard_constraint, still_valid
+    from stlplan.planners.prioritized import still_valid
+    from stlplan.planners.team import start_guard_constraint
 
     sc = _sc([Robot("a", (-2.0, 0.0, 0.0), (2.0, 0.0)), Robot("b", (0.0, 0.0, 0.0), (0.0, 3.0))],
              spec="G[0,40](dist_inf(a, b) > 1.5)")
@@ -567,11 +574,11 @@ def _detour_plan(sc, via):
 
 
 def test_shorten_replaces_detours_and_keeps_the_solution():
-    from stlplan.planners.prioritized import shorten
+    from stlplan.planners.shorten import shorten
 
     sc = _sc([Robot("a", (-3.0, 0.0, 0.0), (3.0, 0.0)), Robot("b", (-3.0, 3.0, 0.0), (3.0, 3.0))])
     straight = make_planner("test-straight")
-    b = straight.plan(sc.robots[1], sc)
+    b = straight.plan(sc.robots[1], sc, deadline=Deadline(5.0))
     a = _detour_plan(sc, (0.0, -3.0))
     assert a.path_length() > 8.0
     team = _team(sc)
@@ -600,49 +607,54 @@ def test_shorten_replaces_detours_and_keeps_the_solution():
 @pytest.mark.parametrize("name", ["stlcbot", "ppcbot"])
 def test_shorten_pass_in_the_planners(name):
     sc = _forest12()
-    off = make_planner(name, shorten_time=0.0).solve(sc, seed=0, time_limit=30.0)
-    on = make_planner(name, shorten_team=4).solve(sc, seed=0, time_limit=30.0)
+    off = make_planner(name, **{"shorten.time": 0.0}).solve(sc, seed=0, time_limit=30.0)
+    on = make_planner(name, **{"shorten.team": 4}).solve(sc, seed=0, time_limit=30.0)
     assert verify(sc, off).success and verify(sc, on).success
     assert "shorten_calls" not in off.stats and on.stats["shorten_calls"] >= 1
     # the pass starts from the same solution (deterministic search) and only ever replaces a plan by a shorter one
     assert on.metrics["path_length_total"] <= off.metrics["path_length_total"] + 1e-9
     assert on.metrics["path_length_total"] == pytest.approx(off.metrics["path_length_total"] - on.stats["shorten_gain"])
     # later rounds start from the first round's plans and only ever shorten them
-    more = make_planner(name, shorten_team=4, shorten_rounds=3).solve(sc, seed=0, time_limit=30.0)
+    more = make_planner(name, shorten={"team": 4, "rounds": 3}).solve(sc, seed=0, time_limit=30.0)
     assert verify(sc, more).success and more.stats["shorten_calls"] >= on.stats["shorten_calls"]
     assert more.metrics["path_length_total"] <= on.metrics["path_length_total"] + 1e-9
-    default = make_planner(name).solve(sc, seed=0, time_limit=30.0)  # 12 robots: at most shorten_team, no pass
+    default = make_planner(name).solve(sc, seed=0, time_limit=30.0)  # 12 robots: at most shorten.team, no pass
     assert "shorten_calls" not in default.stats
-    for bad in ({"shorten_time": -1.0}, {"shorten_excess": -0.1}, {"shorten_team": -1}, {"shorten_rounds": 0}):
-        with pytest.raises(ValueError, match="shorten"):
+    for bad in ({"shorten.time": -1.0}, {"shorten.excess": -0.1}, {"shorten.team": -1}, {"shorten.rounds": 0}):
+        with pytest.raises(ParameterError, match=f"parameter {next(iter(bad))}: must be"):
             make_planner(name, **bad)
 
 
 def test_shorten_pass_planner():
-    """The pass's calls use the low level without waiting replans and with SHORTEN_LOW_LEVEL (cBOT's lead may
-    arrive later when that takes fewer moves), or with ``shorten_low_level`` over ``low_level_params``."""
-    from stlplan.planners.base import Deadline
-    from stlplan.planners.prioritized import SHORTEN_LOW_LEVEL, Team, low_level_for, shorten_setup
+    """The pass's calls use the low level's ``for_shortening`` (cBOT: no waiting replans, the lead may arrive
+    later when that takes fewer moves), or ``shorten.low_level`` over ``low_level_params``."""
+    from stlplan.planners.cbot import SHORTENING
+    from stlplan.planners.shorten import shortening_planner
 
     sc = _forest12()
 
     def pass_low(name, **kw):
         P = make_planner(name, **kw).params
-        low = low_level_for(P.low_level, P.low_level_params, len(sc.robots), P.small_team)
-        return shorten_setup(P, Team(sc, low, Deadline(10.0), P.low_level_time))
+        low = team_low_level(P.low_level, P.low_level_params, len(sc.robots), P.small_team)
+        team = Team(sc, low, Deadline(10.0), P.low_level_time)
+        return shortening_planner(P.shorten, team, P.low_level, P.low_level_params, P.small_team)
 
     assert pass_low("stlcbot") is None  # 12 robots: no pass
-    low = pass_low("stlcbot", shorten_team=4)
-    assert low.params.lead_slack == SHORTEN_LOW_LEVEL["lead_slack"] == 5.0 and low.params.warm_wait == 0.0
-    assert low.params.connect_dist == 0.0  # the large-team settings stay
-    low = pass_low("ppcbot", shorten_team=4, low_level_params={"lead_weight": 3.0},
-                   shorten_low_level={"lead_slack": 1.0})
-    assert (low.params.lead_slack, low.params.lead_weight, low.params.warm_wait) == (1.0, 3.0, 0.0)
-    assert pass_low("stlcbot", shorten_team=4, shorten_time=0.0) is None
-    rrt = pass_low("pprrt", shorten_team=4)  # no lead: the low level as it is
+    low = pass_low("stlcbot", **{"shorten.team": 4})
+    assert low.params.lead.slack == SHORTENING["lead.slack"] == 5.0 and low.params.warm.wait == 0.0
+    assert low.params.connect.dist == 0.0  # the large-team settings stay
+    low = pass_low("ppcbot", **{"shorten.team": 4, "low_level_params": {"lead.weight": 3.0},
+                                "shorten.low_level": {"lead.slack": 1.0}})
+    assert (low.params.lead.slack, low.params.lead.weight, low.params.warm.wait) == (1.0, 3.0, 0.0)
+    low = pass_low("ppcbot", **{"shorten.team": 4, "low_level_params": {"lead.slack": 2.0}})
+    assert low.params.lead.slack == 2.0  # a value set explicitly is kept
+    assert pass_low("stlcbot", shorten={"team": 4, "time": 0.0}) is None
+    rrt = pass_low("pprrt", **{"shorten.team": 4})  # no lead: the low level as it is
     assert type(rrt).__name__ == make_planner("rrt").__class__.__name__
-    # a bad value is reported before any planning, as a bad low_level_params is
-    res = make_planner("stlcbot", shorten_team=4, shorten_low_level={"nope": 1}).solve(sc, seed=0, time_limit=10.0)
-    assert res.status == Status.ERROR and "nope" in res.message and res.runtime_s < 1.0
-    with pytest.raises(ValueError, match="shorten_low_level"):
-        make_planner("stlcbot", shorten_low_level=3.0)
+    # bad values are refused when the planner is made, before any planning
+    with pytest.raises(ParameterError, match="shorten.low_level: .*nope"):
+        make_planner("stlcbot", **{"shorten.team": 4, "shorten.low_level": {"nope": 1}})
+    with pytest.raises(ParameterError, match="shorten.low_level"):
+        make_planner("stlcbot", **{"shorten.low_level": 3.0})
+    with pytest.raises(ParameterError, match="low_level_params: .*lead.nope"):
+        make_planner("stlcbot", low_level_params={"lead.nope": 1})

@@ -150,10 +150,11 @@ def test_window_objective_compiled_equals_numpy(obstacles, with_lead):
     """The compiled objective of window samples equals its numpy form (cost-to-go of the braking
     point by the grid field or the straight distance, heading, length, smoothness, lead)."""
     from stlplan.guide import SpaceTimeLead
-    from stlplan.planners.cbot import CBOTParams, _Problem
+    from stlplan.planners.cbot_params import CBOTParams
+    from stlplan.planners.cbot_search import CBOTQuery
 
     sc = make_scenario(obstacles=obstacles)
-    pb = _Problem(sc.robots[0], sc, ConstraintSet(), CBOTParams())
+    pb = CBOTQuery(sc.robots[0], sc, ConstraintSet(), CBOTParams())
     assert pb.field.euclidean == (not obstacles)
     rng = np.random.default_rng(len(obstacles) + with_lead)
     if with_lead:

@@ -24,7 +24,8 @@ import pytest
 from stlplan.cli import main
 from stlplan.errors import ScenarioError
 from stlplan.planners import make_planner, planner_names
-from stlplan.planners.base import finish_result, warm_up
+from stlplan.planners import warm_up
+from stlplan.planners.base import finish_result
 from stlplan.planners.spec import spec_constraints
 from stlplan.plot import MissingGlyphWarning
 from stlplan.result import Result, Status, load_result

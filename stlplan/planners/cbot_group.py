@@ -43,10 +43,11 @@ from ..constraints import ConstraintSet
 from ..dynamics import rollout_commands
 from ..geometry import pair_clearance
 from ..gp import best_feasible, constrained_ei, fit_many, probability_of_feasibility, single_threaded_blas
-from ..result import Status
 from ..model import Scenario
-from .base import Deadline, LowLevelPlan
-from .cbot import CBOTParams, _Problem, _unit_points, random_valid_node
+from ..result import Status
+from .plans import Deadline, GroupPlan, LowLevelPlan
+from .cbot_params import CBOTParams
+from .cbot_search import CBOTQuery, random_valid_node, window_points
 
 __all__ = ["plan_joint"]
 
@@ -54,25 +55,25 @@ __all__ = ["plan_joint"]
 def _disc_points(n: int, k: int, seed: int, shift: np.ndarray) -> np.ndarray:
     """n points, each k points in the unit disc -> (n, k, 2): cBOT's cached scrambled Sobol set in
     2k dimensions, shifted by ``shift`` (2k,) modulo 1, mapped to the discs (polar)."""
-    U = ((_unit_points(n, seed, 2 * k) + shift) % 1.0).reshape(n, k, 2)
+    U = ((window_points(n, seed, 2 * k) + shift) % 1.0).reshape(n, k, 2)
     r = np.sqrt(U[..., 0])
     a = 2.0 * math.pi * U[..., 1]
     return np.stack([r * np.cos(a), r * np.sin(a)], axis=-1)
 
 
 def plan_joint(scenario: Scenario, members: list[int], cons: list[ConstraintSet], *, seed: int,
-               deadline: Deadline, params: CBOTParams | None = None, max_nodes: int = 4000) -> dict | None:
+               deadline: Deadline, params: CBOTParams | None = None, max_nodes: int = 4000) -> GroupPlan:
     """Plan the robots ``members`` of ``scenario`` jointly (module docstring).
 
     ``cons[m]``: the time-indexed constraints of member ``m`` (position in
-    ``members``). Returns ``{robot index: LowLevelPlan}`` or None (failed or
-    out of time).
+    ``members``). Returns a :class:`~stlplan.planners.base.GroupPlan`: solved
+    with ``{robot index: LowLevelPlan}``, or failed / timeout.
     """
-    P = replace(params or CBOTParams(), lead=False)
+    P = replace(params or CBOTParams(), lead=replace((params or CBOTParams()).lead, enabled=False))
     rng = np.random.default_rng(seed)
     robots = [scenario.robots[q] for q in members]
     with single_threaded_blas():
-        pbs = [_Problem(r, scenario, cons[m], P) for m, r in enumerate(robots)]
+        pbs = [CBOTQuery(r, scenario, cons[m], P) for m, r in enumerate(robots)]
         return _search(scenario, members, robots, pbs, P, rng, seed, deadline, max_nodes)
 
 
@@ -83,7 +84,7 @@ def _search(sc, members, robots, pbs, P, rng, seed, deadline, max_nodes):
     horizon_k = int(math.floor(sc.horizon / dt + 1e-9))
     start_k = np.array([int(math.ceil(r.start_time / dt - 1e-9)) for r in robots])
     eps2 = 2.0 * sc.epsilon
-    need_pair = max(pb.con_need() for pb in pbs)
+    need_pair = max(pb.con_need for pb in pbs)
     pairs = [(a, b) for a in range(k) for b in range(a + 1, k)]
     goals = np.array([r.goal_xy for r in robots])
     tk_look = dt * np.arange(look + 1)
@@ -106,7 +107,7 @@ def _search(sc, members, robots, pbs, P, rng, seed, deadline, max_nodes):
             st = np.maximum(st, pb.obs_need - np.min(pb.static_clear(Xm, tt), axis=1))
             cc = pb.con_clear(Xm, tt)
             if cc is not None:
-                co = np.maximum(co, pb.con_need() - np.minimum(np.min(cc, axis=1), pb.cap))
+                co = np.maximum(co, pb.con_need - np.minimum(np.min(cc, axis=1), pb.cap))
         pr = np.full(B, -5.0)
         for a, b in pairs:
             ra, rb = robots[a], robots[b]
@@ -115,18 +116,21 @@ def _search(sc, members, robots, pbs, P, rng, seed, deadline, max_nodes):
         return np.column_stack([st, np.maximum(co, -5.0), pr])
 
     def random_parent():
-        return random_valid_node(T_fail, T_k, rng, horizon_k - ext, P.max_fails)
+        return random_valid_node(T_fail, T_k, rng, horizon_k - ext, P.search.max_fails)
 
     while True:
-        if deadline.expired() or len(T_S) >= max_nodes:
-            return None
+        if deadline.expired():
+            return GroupPlan(Status.TIMEOUT, message="time limit reached", stats=stats)
+        if len(T_S) >= max_nodes:
+            return GroupPlan(Status.FAILED, message=f"joint tree reached {max_nodes} nodes", stats=stats)
         it += 1
         S, kc, parked = T_S[cur], T_k[cur], T_park[cur]
         if kc + ext > horizon_k:
-            T_fail[cur] = P.max_fails
+            T_fail[cur] = P.search.max_fails
             cur = random_parent()
             if cur < 0:
-                return None
+                return GroupPlan(Status.FAILED, message="no node left that can be extended within the horizon",
+                                 stats=stats)
             continue
         t_c = dt * kc
         # members' roles in this window: parked / waiting for start_time (command 0), braking into the goal
@@ -142,7 +146,7 @@ def _search(sc, members, robots, pbs, P, rng, seed, deadline, max_nodes):
                 continue  # brake: command (0, 0)
             free.append(m)
         nf = len(free)
-        n = P.n_samples + 5 * max(0, nf - 1)
+        n = P.window.samples + 5 * max(0, nf - 1)
         if nf:
             U = _disc_points(n, nf, seed, rng.random(2 * nf))
             Zs = np.concatenate([np.zeros((1, nf, 2)), U], axis=0)  # z = 0 keeps the current velocities
@@ -164,7 +168,7 @@ def _search(sc, members, robots, pbs, P, rng, seed, deadline, max_nodes):
 
         def evaluate(X, Z):
             J = sum(pb.objective(X[:, :, m]) for m, pb in enumerate(pbs))
-            J = J + P.smooth_weight * np.sum(Z.reshape(len(Z), -1) ** 2, axis=1)
+            J = J + P.objective.smooth_weight * np.sum(Z.reshape(len(Z), -1) ** 2, axis=1)
             return J, clear_all(X[:, 1:], tk[1:])
 
         tk = t_c + tk_look
@@ -175,18 +179,18 @@ def _search(sc, members, robots, pbs, P, rng, seed, deadline, max_nodes):
         pick_X = None
         if nf:
             Zf = Zs.reshape(len(Zs), -1)
-            cand = _disc_points(P.n_candidates, nf, seed + 1, rng.random(2 * nf))
+            cand = _disc_points(P.window.candidates, nf, seed + 1, rng.random(2 * nf))
             Zall = np.concatenate([Zf, cand.reshape(len(cand), -1)], axis=0)
             Y = np.column_stack([J, C])
-            opt = "bfgs" if (P.hyper_every > 0 and it % P.hyper_every == 1) else None
+            opt = "bfgs" if (P.gp.hyper_every > 0 and it % P.gp.hyper_every == 1) else None
             d = Zf.shape[1]
             th = theta.get(d)  # per window dimension (the number of free members changes)
             if th is None:
-                th = np.tile(np.log(np.r_[np.full(d, P.lengthscale), 1.0, P.noise_var]), (Y.shape[1], 1))
-            mu, sd, theta[d] = fit_many(Zf, Y, Zall, th, optimize=opt, max_iter=P.hyper_iters)
+                th = np.tile(np.log(np.r_[np.full(d, P.gp.lengthscale), 1.0, P.gp.noise_var]), (Y.shape[1], 1))
+            mu, sd, theta[d] = fit_many(Zf, Y, Zall, th, optimize=opt, max_iter=P.gp.hyper_iters)
             acq = constrained_ei(mu[:, 0], sd[:, 0], mu[:, 1:], sd[:, 1:], best_feasible(J, C))
             pick = int(np.argmax(acq))
-            explore = rng.random() < (P.revisit_explore_prob if T_child[cur] else P.explore_prob)
+            explore = rng.random() < (P.search.revisit_explore_prob if T_child[cur] else P.search.explore_prob)
             if explore:
                 pof = probability_of_feasibility(mu[:, 1:], sd[:, 1:])
                 okc = np.flatnonzero(pof > 0.5)
@@ -212,7 +216,7 @@ def _search(sc, members, robots, pbs, P, rng, seed, deadline, max_nodes):
             T_fail[cur] += 1
             cur = random_parent()
             if cur < 0:
-                return None
+                return GroupPlan(Status.FAILED, message="every node of the joint tree failed", stats=stats)
             continue
         Sn = seg[-1].copy()
         tn = dt * (kc + ext)
@@ -236,7 +240,7 @@ def _search(sc, members, robots, pbs, P, rng, seed, deadline, max_nodes):
         cur = new
 
 
-def _plans(sc, members, T_S, T_par, T_seg, i, stats, seed) -> dict:
+def _plans(sc, members, T_S, T_par, T_seg, i, stats, seed) -> GroupPlan:
     segs = []
     while i > 0:
         segs.append(T_seg[i])
@@ -253,4 +257,4 @@ def _plans(sc, members, T_S, T_par, T_seg, i, stats, seed) -> dict:
         end = min(end, len(Xm))
         t = sc.dt * np.arange(end)
         out[q] = LowLevelPlan(Status.SOLVED, t, Xm[:end].copy(), stats={**stats, "joint": len(members)})
-    return out
+    return GroupPlan(Status.SOLVED, out, stats=dict(stats))

@@ -4,7 +4,7 @@ The high level is Kinodynamic Conflict-Based Search (Kottinger, Almagor,
 Lahijanian, IROS 2022); STL-KCBS (the paper) changes how conflicts are found
 and which one is resolved first. One class, :class:`KCBSPlanner`, built from
 the *name* of a low-level planner (``make_planner(low_level,
-**low_level_params)``), is registered four times:
+**low_level_params)``), is registered four times (:mod:`stlplan.planners.registry`):
 
 =========  ==============  ==========================================
 name       low level       conflict detection
@@ -24,24 +24,18 @@ Constraint tree
     ``focal_weight = 1`` the lowest-cost node is expanded (plain K-CBS).
     The default ``focal_weight = 1.2`` is a focal search (as in ECBS): among
     the open nodes whose cost is within 1.2 times the lowest, the one with
-    the fewest conflicts is expanded (ties: the order above). Measured on
-    ``make_env("cross-hall", 12)``, seeds 1 and 2: lowest-cost-first timed
-    out at 40-60 s (200-700 nodes), focal 1.2 solved in 1.5-10 s (40-70
-    nodes); on seed 1 its sums of costs (363 s STL-KCBS, 320 s K-CBS) were
-    below PP's (383 s).
+    the fewest conflicts is expanded (ties: the order above;
+    docs/decisions/004-kcbs-search-order-and-warm-replans.md).
 Conflicts
     :func:`stlplan.conflicts.detect_conflicts` on the node's plans (common
     grid, robots parked at their goals after arrival, between-samples check).
     STL-KCBS resolves the conflict with the most negative robustness first
     (ties: earliest) and never sees pairs whose robustness stays >= 0;
-    K-CBS resolves the earliest (``conflict_order`` swaps the rules). On
-    ``make_env("cross-hall", 20)``, seeds 1 and 2, 90 s: earliest-first
-    (kcbot) solved both in 21-27 s, most-negative-first (stlcbot) one in
-    61 s and timed out on the other; PP solved both in 4-8 s with 4-28 %
-    higher sums of costs. With ``monitor_max_robots`` or fewer robots
+    K-CBS resolves the earliest (``conflict_order`` swaps the rules; 004).
+    With ``monitor_max_robots`` or fewer robots
     STL-KCBS runs the pairwise :class:`~stlplan.stl.Monitor` literally
     (Algorithm 2), otherwise the vectorized detector, which gives the same
-    conflicts.
+    conflicts (docs/decisions/017-conflict-detection-method.md).
 Splitting (i, j, [t_s, t_e])
     Two children. In the first, robot i gets the constraint "avoid j's
     footprint moving along j's current plan during [t_s - pad, t_e + pad]"
@@ -54,7 +48,7 @@ Splitting (i, j, [t_s, t_e])
     child is the same with i and j swapped. A child whose replan fails is
     dropped. A single robot's replan starts from its current plan
     (``warm_replan``); in teams of at most ``small_team`` robots cBOT may
-    answer with that plan delayed (waiting at the start, ``warm_wait``),
+    answer with that plan delayed (waiting at the start, ``warm.wait``),
     kept as it is (with ``delay_check`` only when it leaves the robot
     without any conflict, else the robot is replanned without waiting);
     stats ``delays`` / ``delays_rejected``.
@@ -63,7 +57,7 @@ Merging (bound B = ``merge_bound``)
     along its branch. When a pair is about to be split for the (B+1)-th
     time, the two robots' groups are merged into one meta-robot instead:
     one child, in which the merged group is planned jointly by
-    :func:`plan_group` (constraints between members are dropped, those from
+    :func:`stlplan.planners.groups.plan_group` (constraints between members are dropped, those from
     outside kept). Later conflicts with any member replan the whole group.
 Restarts
     A tree is abandoned and the search restarts from a fresh root with new
@@ -73,11 +67,11 @@ Restarts
     failed replan); at most ``max_restarts`` times, then ``failed``. The
     time limit ends everything with ``timeout``.
 
-:func:`plan_group` plans a meta-robot. Over cBOT and with at most
-``joint_max`` (4) members it is a composite-state search
-(:func:`stlplan.planners.cbot_group.plan_joint`: cBOT over the members'
-joint state and product window, with the clearance between members as a
-third constraint model). Over another low level, or when the joint search
+:func:`~stlplan.planners.groups.plan_group` plans a meta-robot. Over a low
+level that plans jointly (cBOT) and with at most ``joint_max`` (4) members
+it is a composite-state search (:func:`stlplan.planners.cbot_group.plan_joint`:
+cBOT over the members' joint state and product window, with the clearance
+between members as a third constraint model). Over another low level, or when the joint search
 fails within the low-level budget, it is *prioritized coupled planning*:
 the group's robots are planned in turn, each against those planned before
 it as moving obstacles (and under its branch constraints), trying
@@ -89,32 +83,27 @@ up for.
 Lazy children (``lazy_children``)
     When a conflict's first child already has no more conflicts than its
     parent, the second child is put into the open list unplanned (with the
-    parent's cost and conflicts) and planned only if it is popped. On
-    cross-hall and bugtrap teams of 20-50 robots (bench/RESULTS.md) this cut
-    the runtime in 5 of 7 cases, and solved one that timed out without it.
+    parent's cost and conflicts) and planned only if it is popped
+    (docs/decisions/005-lazy-second-children.md).
 Conflict avoidance (``avoid``; default: at crowded roots)
     The soft tie-breaking of a conflict avoidance table: the root's robots
     (``"root"``) or also every replan (``"all"``) first try to avoid the
     other robots' current plans within ``avoid_time``; ``"conflicts"``: a
     replan first tries to resolve all its robot's conflicts in the node at
     once. The extra constraints never enter a node. The root's robots go in
-    :func:`~stlplan.planners.prioritized.priority_order` (robots that start
+    :func:`~stlplan.planners.ordering.priority_order` (robots that start
     in others' way first, robots that park in others' way last), so in a
     crowd the root is close to a prioritized-planning pass and the search
     resolves what that pass left. ``"auto"`` (default): the root is first
     planned plainly (every robot alone); when it has more than
     ``crowd_conflicts`` (4) conflicts per robot it is planned again with
-    avoidance, each robot's plain plan as its fallback. Measured (bench/
-    RESULTS.md, sections 2 and 6): avoidance costs length where plain K-CBS
-    copes (3-9 % longer paths in small teams with 1 s attempts; +5-11 % in
-    the 50-robot empty map, +3-7 % in the 50-robot bugtrap, with 5 s ones),
-    while in the 50-robot cross-hall, whose plain roots have 5.3-5.5
-    conflicts per robot (bugtrap 50: 2.6, cross-hall 30: 3.0, empty 50:
-    0.7-1.5), plain K-CBS never finishes and the avoiding root is solved.
+    avoidance, each robot's plain plan as its fallback: avoidance costs
+    length where plain K-CBS copes, and only crowded roots (the 50-robot
+    cross-hall's) need it (docs/decisions/007-conflict-avoidance-at-crowded-roots.md).
 Shortening
-    A solution of more than ``shorten_team`` robots gets a length-improving
-    pass of at most ``shorten_time`` seconds
-    (:func:`stlplan.planners.prioritized.shorten`): robots with long detours
+    A solution of more than ``shorten.team`` robots gets a length-improving
+    pass of at most ``shorten.time`` seconds
+    (:func:`stlplan.planners.shorten.shorten`): robots with long detours
     replanned against all the others, kept when shorter and still
     conflict-free by this planner's detection.
 
@@ -127,6 +116,9 @@ not plan), ``restarts``, ``low_level_calls``, ``low_level_failures``,
 count expansions), ``detect_s`` (seconds in conflict
 detection), ``crowd_roots`` (roots planned again with avoidance, where any),
 ``shorten_calls``, ``shortened``, ``shorten_gain`` (m) where the pass ran.
+
+
+The parameters are :class:`~stlplan.planners.kcbs_params.KCBSParams`.
 """
 
 from __future__ import annotations
@@ -136,185 +128,19 @@ import itertools
 import math
 from dataclasses import dataclass, field
 
-import numpy as np
-
 from ..conflicts import Conflict, common_grid, detect_conflicts, rule_conflicts, select_conflict
-from ..constraints import ConstraintSet
-from ..result import Result, Status
 from ..model import Scenario
-from .base import Deadline, LowLevelPlan, Planner, register
-from .cbot import CBOTPlanner
-from .cbot_group import plan_joint
-from .prioritized import (ShortenParams, Team, derive_seed, low_level_for, plan_in_order, priority_order,
-                          shorten_if_large, shorten_setup, trajectory_constraint)
-from .spec import reach_ok
+from ..result import Result, Status
+from .base import Planner
+from .plans import Deadline, LowLevelPlan, derive_seed
+from .groups import plan_group
+from .ordering import priority_order
+from .registry import preset_class
+from .kcbs_params import KCBSParams
+from .shorten import shorten_if_large, shortening_planner
+from .team import Team, low_level_imports, team_low_level, trajectory_constraint
 
-__all__ = ["KCBSParams", "KCBSPlanner", "plan_group", "conflict_constraint", "STLcBOT", "KcBOT", "STLRRT", "KRRT"]
-
-
-@dataclass(frozen=True)
-class KCBSParams(ShortenParams):
-    """Parameters of K-CBS / STL-KCBS (defaults for ``stlcbot``).
-
-    Attributes
-    ----------
-    low_level : str
-        Registered low-level planner the high level is built from.
-    low_level_params : dict
-        Its parameters, passed through.
-    detection : str
-        ``"stl"`` (STL-KCBS: monitors, most negative robustness first) or
-        ``"intersect"`` (K-CBS: footprint intersection, earliest first).
-    merge_bound : int
-        B: a pair is merged into a meta-robot instead of being split for the
-        (B+1)-th time in a branch (the paper used 25 to 60).
-    pad_steps : int
-        Constraint intervals are widened by ``pad_steps * dt`` on each side.
-    low_level_time : float
-        Seconds per low-level call (capped by the time left).
-    node_budget : int
-        Nodes generated in one tree before a restart.
-    tree_time : float or None
-        Seconds one tree may run before a restart (None: the whole limit).
-    max_restarts : int
-        Restarts before giving up with ``failed``.
-    restart_on : str
-        ``"exhausted"``: a tree restarts when its open list is empty, its
-        node budget or its time is used up, or its root fails; a child whose
-        replan fails is only dropped. ``"failure"``: also on the first failed
-        low-level replan (the eager "merge and restart" reading).
-    group_orders : int
-        Orders :func:`plan_group` tries for a meta-robot.
-    start_guard : float
-        In :func:`plan_group`, seconds a not-yet-planned member's start stays
-        an obstacle for the members planned before it, when that member
-        failed once (see :mod:`stlplan.planners.prioritized`).
-    monitor_max_robots : int
-        STL-KCBS uses the per-pair STL Monitor (Algorithm 2 as written) for
-        teams of at most this many robots, the vectorized detector otherwise
-        (same conflicts and robustness, tested; on the three-robot indoor lab
-        the monitor cost about 15 ms of a 50-70 ms solve).
-    between : bool
-        Check conflicts between samples too (exactly).
-    focal_weight : float
-        w >= 1: expand, among open nodes with cost <= w * the lowest cost,
-        the one with the fewest conflicts; 1 is plain lowest-cost-first.
-    conflict_order : str or None
-        Which conflict a node is split on: ``"robustness"`` (most negative
-        first, ties earliest), ``"robustness-window"`` (most negative among
-        those starting within ``order_window`` s of the earliest) or
-        ``"earliest"``; None: the detection's own rule
-        (``"robustness-window"`` for ``"stl"``, ``"earliest"`` for
-        ``"intersect"``). Measured in bench/RESULTS.md: plain most-negative
-        first builds about 1.5x more constraint-tree nodes on the crowded
-        cross-hall than earliest-first; the window keeps the robustness order
-        and most of that gain.
-    order_window : float
-        The window of ``"robustness-window"``, seconds.
-    yield_span : float or None
-        If set, a conflict's constraint lasts at least this many seconds from
-        its (padded) start: the constrained robot yields to the other for
-        longer than the conflict (fewer repeated conflicts of one pair).
-    merge_on_deadlock : bool
-        When neither child of a conflict can be planned (each robot is
-        boxed in by the other, e.g. two starts side by side), merge the pair
-        at once instead of dropping the node.
-    warm_replan : bool
-        Replans start from the robot's current plan (the low level keeps its
-        part before the new constraint when it can; see ``CBOTPlanner.plan``).
-    delay_check : bool
-        Keep a delayed warm plan (cBOT's ``warm_wait``) only when it leaves
-        the robot without conflicts, else replan without waiting (module
-        docstring); off (default): every delay the low level finds is kept
-        (on the indoor lab: 40 ms and 11.0 m off, 61 ms and 11.4 m on).
-    small_team : int
-        Teams of more than this many robots plan with cBOT's goal connection
-        and waiting replans off
-        (:func:`stlplan.planners.prioritized.low_level_for`).
-    avoid : str
-        Conflict avoidance (the soft tie-breaking of ICBS/ECBS's conflict
-        avoidance table, for a sampling-based low level): ``"all"`` plans the
-        root's robots in priority order, each first trying to avoid the ones
-        planned before it, and every replan first tries to avoid every other
-        robot's current plan; when that attempt fails within ``avoid_time``
-        the robot is planned under its branch constraints only. The extra
-        constraints are never part of a node (K-CBS's constraint tree is
-        unchanged; only which of the valid plans the low level returns).
-        ``"conflicts"``: a replan first tries to meet, besides its branch
-        constraints, the constraints a split would add for every conflict the
-        robot has in the node (all of them resolved at once when it
-        succeeds). ``"root"``: only at the root; ``"none"``: plain K-CBS;
-        ``"auto"``: ``"root"`` when the plain root is crowded (more than
-        ``crowd_conflicts`` conflicts per robot), else ``"none"``.
-    avoid_time : float or None
-        Seconds of one avoiding attempt (None: ``low_level_time``; in the
-        50-robot cross-hall 1 s attempts left two of four roots with too many
-        conflicts to finish, 5 s ones none).
-    crowd_conflicts : float
-        ``avoid="auto"``: a root (every robot planned alone) with more than
-        this many conflicts per robot is planned again with avoidance.
-    joint_max : int
-        Meta-robots of at most this many members are first planned in their
-        composite state (:mod:`stlplan.planners.cbot_group`, cBOT low level
-        only); 0 turns that off.
-    shorten_team, shorten_time, shorten_excess, shorten_rounds, shorten_low_level
-        The length-improving pass
-        (:class:`stlplan.planners.prioritized.ShortenParams`; conflict-free
-        by this planner's detection).
-    lazy_children : bool
-        Plan a conflict's second child only when needed: when the first
-        child has no more conflicts than its parent, the second goes into the
-        open list unplanned (with the parent's cost and conflicts, so it is
-        popped only when it would have been expanded) and is planned then.
-        Every child is still reachable; about half the low-level calls of a
-        deep, narrow search are saved.
-    """
-
-    low_level: str = "cbot"
-    low_level_params: dict = field(default_factory=dict)
-    detection: str = "stl"
-    merge_bound: int = 25
-    pad_steps: int = 10
-    low_level_time: float = 5.0
-    node_budget: int = 2000
-    tree_time: float | None = None
-    max_restarts: int = 20
-    restart_on: str = "exhausted"
-    group_orders: int = 6
-    start_guard: float = 3.0
-    monitor_max_robots: int = 2
-    between: bool = True
-    focal_weight: float = 1.2
-    conflict_order: str | None = None
-    warm_replan: bool = True
-    delay_check: bool = False
-    small_team: int = 4
-    order_window: float = 1.0
-    merge_on_deadlock: bool = True
-    yield_span: float | None = None
-    avoid: str = "auto"
-    avoid_time: float | None = None
-    crowd_conflicts: float = 4.0
-    lazy_children: bool = True
-    joint_max: int = 4
-
-    def __post_init__(self):
-        super().__post_init__()
-        if self.avoid not in ("auto", "all", "conflicts", "root", "none"):
-            raise ValueError(f"avoid must be 'auto', 'all', 'conflicts', 'root' or 'none', got {self.avoid!r}")
-        if self.avoid_time is not None and not self.avoid_time > 0:
-            raise ValueError(f"avoid_time must be > 0 or None, got {self.avoid_time!r}")
-        if not self.focal_weight >= 1.0:
-            raise ValueError(f"focal_weight must be >= 1, got {self.focal_weight!r}")
-        if self.detection not in ("stl", "intersect"):
-            raise ValueError(f"detection must be 'stl' or 'intersect', got {self.detection!r}")
-        if self.conflict_order not in (None, "robustness", "robustness-window", "earliest"):
-            raise ValueError("conflict_order must be None, 'robustness', 'robustness-window' or 'earliest', "
-                             f"got {self.conflict_order!r}")
-        if self.restart_on not in ("exhausted", "failure"):
-            raise ValueError(f"restart_on must be 'exhausted' or 'failure', got {self.restart_on!r}")
-        if self.merge_bound < 0:
-            raise ValueError("merge_bound must be >= 0")
+__all__ = ["KCBSParams", "KCBSPlanner", "conflict_constraint"]
 
 
 @dataclass
@@ -373,91 +199,21 @@ def conflict_constraint(scenario: Scenario, c: Conflict, owner: int, plan: LowLe
     return trajectory_constraint(scenario, owner, plan, t_s, t_e)
 
 
-def _member_rule_conflicts(team: Team, members, plans: dict) -> list[Conflict]:
-    """Violations of the spec's pairwise rules among a meta-robot's members."""
-    rules = [ru for ru in team.spec.pairs if ru.i in members and ru.j in members]
-    return rule_conflicts(team.scenario, plans, rules) if rules else []
-
-
-def _plan_joint(team: Team, members, cons, *, seed: int, mode: str, between: bool):
-    """The composite-state cBOT search for a meta-robot (``cbot_group.plan_joint``), or None."""
-    sc = team.scenario
-    sets = [ConstraintSet(list(team.spec.avoid[q]) + list(cons[q]), list(team.spec.reach[q])) for q in members]
-    out = plan_joint(sc, members, sets, seed=seed, deadline=team.deadline.sub(team.call_time),
-                     params=team.low.params)
-    team.stats["joint_calls"] = team.stats.get("joint_calls", 0) + 1
-    if out is not None:
-        if any(team.spec.reach[q] and not reach_ok(out[q], team.spec.reach[q]) for q in members):
-            out = None
-        else:
-            sub = sc.with_robots([sc.robots[q] for q in members])
-            if detect_conflicts(sub, [out[q] for q in members], mode=mode, between=between) \
-                    or _member_rule_conflicts(team, members, out):
-                out = None
-    if out is None:
-        team.stats["joint_failures"] = team.stats.get("joint_failures", 0) + 1
-    return out
-
-
-def plan_group(team: Team, members, cons, *, seed: int, orders: int = 6, start_guard: float = 3.0,
-               mode: str = "intersect", between: bool = True, joint_max: int = 0):
-    """Plan a meta-robot: its members together under their branch constraints.
-
-    With a cBOT low level and at most ``joint_max`` members, first the
-    composite-state search (:func:`stlplan.planners.cbot_group.plan_joint`,
-    within the low-level time budget). Otherwise, or when that fails,
-    prioritized coupled planning (module docstring): ``orders`` orders are
-    tried (longest lower bound first, its reverse, then random ones; a member
-    that failed is guarded at its start in the next tries); the first whose
-    plans have no conflict among the members is returned.
-
-    Parameters
-    ----------
-    team : Team
-    members : robot indices of the group.
-    cons : per robot index, its branch constraints.
-    seed : seed of this call.
-
-    Returns
-    -------
-    dict robot -> LowLevelPlan, or None.
-    """
-    members = list(members)
-    sc = team.scenario
-    if joint_max and len(members) <= joint_max and isinstance(team.low, CBOTPlanner):
-        plans = _plan_joint(team, members, cons, seed=seed, mode=mode, between=between)
-        if plans is not None:
-            return plans
-    first = priority_order(sc, members, quick=team.deadline.remaining() < 2.0, rule="length")
-    tried = [first, first[::-1]]
-    rng = np.random.default_rng(derive_seed(seed, 0x6A))
-    guarded: set[int] = set()
-    k = 0
-    while k < max(1, orders):
-        if team.deadline.expired():
-            return None
-        order = tried[k] if k < len(tried) else [members[q] for q in rng.permutation(len(members))]
-        plans, failed = plan_in_order(team, order, cons, seed=derive_seed(seed, k), guarded=guarded,
-                                      start_guard=start_guard)
-        k += 1
-        if plans is None:
-            guarded.add(failed)
-            continue
-        sub = sc.with_robots([sc.robots[q] for q in members])
-        if not detect_conflicts(sub, [plans[q] for q in members], mode=mode, between=between) \
-                and not _member_rule_conflicts(team, members, plans):
-            return plans
-    return None
-
-
 class KCBSPlanner(Planner):
     """K-CBS / STL-KCBS over a low-level planner given by name (module docstring)."""
 
     Params = KCBSParams
 
+    @property
+    def kernels(self) -> tuple[str, ...]:
+        return preset_class(self.params.low_level).kernels
+
+    def startup_imports(self, scenario=None) -> tuple[str, ...]:
+        return low_level_imports(self.params.low_level, self.params.low_level_params, scenario)
+
     def _solve(self, scenario: Scenario, *, seed: int, deadline: Deadline) -> Result:
         P: KCBSParams = self.params
-        low = low_level_for(P.low_level, P.low_level_params, len(scenario.robots), P.small_team)
+        low = team_low_level(P.low_level, P.low_level_params, len(scenario.robots), P.small_team)
         search = _Search(P, Team(scenario, low, deadline, P.low_level_time))
         return search.run(self.name, seed)
 
@@ -473,7 +229,7 @@ class _Search:
         order = P.conflict_order or ("robustness-window" if P.detection == "stl" else "earliest")
         self.order = {"robustness": "stl", "robustness-window": "stl-window", "earliest": "intersect"}[order]
         self.avoid_time = P.low_level_time if P.avoid_time is None else P.avoid_time
-        self.pass_low = shorten_setup(P, team)
+        self.pass_low = shortening_planner(P.shorten, team, P.low_level, P.low_level_params, P.small_team)
 
     # ------------------------------------------------------------------ helpers
     def _detect(self, plans, involving=None) -> list[Conflict]:
@@ -532,14 +288,15 @@ class _Search:
                 if P.delay_check and current is not None:
                     lp = self._delay_or_replan(r, lp, cons[r], seed, warm, current)
             return {r: lp} if lp else None
-        return plan_group(self.team, members, cons, seed=seed, orders=P.group_orders, start_guard=P.start_guard,
-                          mode=P.detection, between=P.between, joint_max=P.joint_max)
+        group = plan_group(self.team, members, cons, seed=seed, orders=P.group_orders, start_guard=P.start_guard,
+                           mode=P.detection, between=P.between, joint_max=P.joint_max)
+        return group.plans if group else None
 
     def _delay_or_replan(self, r: int, lp, cons, seed: int, warm, current):
         """A delayed warm plan (the low level waited at the start) is kept when it leaves robot r
         without any conflict; otherwise r is replanned without waiting (the delay stays the
         fallback when that replan fails). A delay shifts the whole plan in time: in a crowd it
-        moves r into other robots, and keeping such delays made 30-robot halls time out."""
+        moves r into other robots (docs/decisions/003-goal-connection-and-waiting-replans-in-small-teams.md)."""
         plans = list(current)
         plans[r] = lp
         if not self._detect(plans, involving={r}):
@@ -559,8 +316,8 @@ class _Search:
                 self.stats["restarts"] += 1
             status, out = self._tree(seed, restart)
             if status == Status.SOLVED:
-                plans = shorten_if_large(P, team, out.plans, seed, lambda pl, r: not self._detect(pl, involving=[r]),
-                                         self.pass_low)
+                plans = shorten_if_large(P.shorten, team, out.plans, seed,
+                                         lambda pl, r: not self._detect(pl, involving=[r]), self.pass_low)
                 return team.result(name, plans, stats=self.stats)
             if status == Status.TIMEOUT or team.deadline.expired():
                 return team.result(name, None, Status.TIMEOUT, "time limit reached" + why, self.stats)
@@ -675,9 +432,8 @@ class _Search:
         deadline = team.deadline
         N = len(sc.robots)
         plans = [None] * N
-        # straight-line distances: the measured setting (10/10 crowded cross-halls); with the grid's
-        # geodesic distances, whose 16-neighbour metric blurs the order's 1 m tube, one of three
-        # (bench/RESULTS.md, section 6)
+        # straight-line distances (docs/decisions/007-conflict-avoidance-at-crowded-roots.md: the grid's
+        # geodesic distances, whose 16-neighbour metric blurs the order's 1 m tube, did worse)
         order = priority_order(sc, quick=True) if soft else range(N)
         done = []
         for r in order:
@@ -748,56 +504,3 @@ class _Search:
         counts = {k: v for k, v in node.counts.items() if not (k[0] in members and k[1] in members)}
         child = _Node(plans, cons, group, counts, [], depth=node.depth + 1)
         return self._finish_node(child, node, set(members))
-
-
-# --------------------------------------------------------------------------- the four registered planners
-@dataclass(frozen=True)
-class STLcBOTParams(KCBSParams):
-    """STL-KCBS over cBOT, the paper's STLcBOT (see :class:`KCBSParams`)."""
-
-    low_level: str = "cbot"
-    detection: str = "stl"
-
-
-@dataclass(frozen=True)
-class KcBOTParams(KCBSParams):
-    """K-CBS over cBOT (see :class:`KCBSParams`)."""
-
-    low_level: str = "cbot"
-    detection: str = "intersect"
-
-
-@dataclass(frozen=True)
-class STLRRTParams(KCBSParams):
-    """STL-KCBS over the kinodynamic RRT (see :class:`KCBSParams`)."""
-
-    low_level: str = "rrt"
-    detection: str = "stl"
-
-
-@dataclass(frozen=True)
-class KRRTParams(KCBSParams):
-    """K-CBS over the kinodynamic RRT (see :class:`KCBSParams`)."""
-
-    low_level: str = "rrt"
-    detection: str = "intersect"
-
-
-@register("stlcbot", params=STLcBOTParams, summary="STL-KCBS over cBOT (the paper's STLcBOT)")
-class STLcBOT(KCBSPlanner):
-    """STL-KCBS over cBOT (the paper's STLcBOT)."""
-
-
-@register("kcbot", params=KcBOTParams, summary="K-CBS over cBOT (KcBOT)")
-class KcBOT(KCBSPlanner):
-    """K-CBS over cBOT (KcBOT)."""
-
-
-@register("stlrrt", params=STLRRTParams, summary="STL-KCBS over the kinodynamic RRT (STLRRT)")
-class STLRRT(KCBSPlanner):
-    """STL-KCBS over the kinodynamic RRT (STLRRT)."""
-
-
-@register("krrt", params=KRRTParams, summary="K-CBS over the kinodynamic RRT (KRRT)")
-class KRRT(KCBSPlanner):
-    """K-CBS over the kinodynamic RRT (KRRT)."""

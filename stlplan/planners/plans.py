@@ -1,0 +1,123 @@
+"""The values planners hand each other: deadlines, seeds, a robot's plan, a group's plans.
+
+Plain types at the bottom of :mod:`stlplan.planners`: everything else there
+imports them, they import nothing of it.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import ParameterError
+from ..result import Status
+
+__all__ = ["Deadline", "LowLevelPlan", "GroupPlan", "derive_seed", "check_time_limit", "check_seed"]
+
+
+# --------------------------------------------------------------------------- time
+def check_time_limit(seconds, what: str = "time_limit") -> float:
+    """``seconds`` as a float: a positive number of seconds or ``math.inf``; else :class:`ParameterError`."""
+    if isinstance(seconds, (bool, np.bool_)) or not isinstance(seconds, numbers.Real) or not seconds > 0:
+        raise ParameterError(f"{what}: must be a positive number of seconds (or math.inf), got {seconds!r}")
+    return float(seconds)
+
+
+class Deadline:
+    """A wall-clock limit on planning: ``remaining()``, ``expired()``, ``elapsed()``, ``sub(seconds)``.
+
+    ``Deadline(5.0)`` expires 5 s after it is made; ``Deadline.never()``
+    does not expire. Planners take one of these (never a bare number or
+    ``None``); a multi-robot planner hands each low-level call a
+    :meth:`sub` deadline, which never outlives its parent.
+    """
+
+    __slots__ = ("start", "end")
+
+    def __init__(self, seconds: float):
+        seconds = check_time_limit(seconds, "deadline")
+        self.start = time.perf_counter()
+        self.end = self.start + seconds
+
+    @classmethod
+    def never(cls) -> "Deadline":
+        return cls(math.inf)
+
+    def remaining(self) -> float:
+        return self.end - time.perf_counter()
+
+    def expired(self) -> bool:
+        return time.perf_counter() >= self.end
+
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.start
+
+    def sub(self, seconds: float) -> "Deadline":
+        """A deadline ``seconds`` from now (any number: zero or less is already expired), capped by this one."""
+        d = object.__new__(Deadline)
+        d.start = time.perf_counter()
+        d.end = min(self.end, d.start + float(seconds))
+        return d
+
+    def postpone(self, seconds: float) -> None:
+        """Move the end ``seconds`` later (start-up work done after the deadline was made)."""
+        self.end += float(seconds)
+        self.start += float(seconds)
+
+
+# --------------------------------------------------------------------------- seeds
+def check_seed(seed) -> int:
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, numbers.Integral) or seed < 0:
+        raise ParameterError(f"seed: must be a non-negative integer, got {seed!r}")
+    return int(seed)
+
+
+def derive_seed(*parts: int) -> int:
+    """The seed of a sub-task: a deterministic 32-bit number from the parent seed and the sub-task's
+    integers (``SeedSequence``), the one way every planner derives seeds."""
+    return int(np.random.SeedSequence([int(p) & 0xFFFFFFFF for p in parts]).generate_state(1)[0])
+
+
+# --------------------------------------------------------------------------- plans
+@dataclass
+class LowLevelPlan:
+    """A single robot's plan: ``status``, states (n, 5) at times t (n,), stats."""
+
+    status: Status
+    t: np.ndarray | None = None
+    states: np.ndarray | None = None
+    stats: dict = field(default_factory=dict)
+    message: str = ""
+
+    def __bool__(self) -> bool:
+        return self.status == Status.SOLVED
+
+    @property
+    def xy(self) -> np.ndarray:
+        return self.states[:, :2]
+
+    def path_length(self) -> float:
+        d = np.diff(self.states[:, :2], axis=0)
+        return float(np.hypot(d[:, 0], d[:, 1]).sum())
+
+    @property
+    def arrival(self) -> float:
+        return float(self.t[-1])
+
+
+@dataclass
+class GroupPlan:
+    """The plans of a group of robots planned together (a K-CBS meta-robot): ``status``, ``plans``
+    (robot index -> :class:`LowLevelPlan`, every member when solved), ``message``, ``stats``."""
+
+    status: Status
+    plans: dict = field(default_factory=dict)
+    message: str = ""
+    stats: dict = field(default_factory=dict)
+
+    def __bool__(self) -> bool:
+        return self.status == Status.SOLVED

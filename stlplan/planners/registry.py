@@ -1,0 +1,158 @@
+"""Registered planners: each name is a planner class plus preset parameters.
+
+=============  =========================================  ==========================================
+name           class                                      preset
+=============  =========================================  ==========================================
+``cbot``       :class:`~stlplan.planners.cbot.CBOTPlanner`
+``rrt``        :class:`~stlplan.planners.rrt.VectorRRT`
+``ompl-rrt``   :class:`~stlplan.planners.ompl_rrt.OMPLRRT`  (needs ``ompl``)
+``stlcbot``    :class:`~stlplan.planners.kcbs.KCBSPlanner`  ``low_level="cbot", detection="stl"``
+``kcbot``      K-CBS                                      ``low_level="cbot", detection="intersect"``
+``stlrrt``     K-CBS                                      ``low_level="rrt", detection="stl"``
+``krrt``       K-CBS                                      ``low_level="rrt", detection="intersect"``
+``ppcbot``     :class:`~stlplan.planners.prioritized.PrioritizedPlanner`  ``low_level="cbot"``
+``pprrt``      PP                                         ``low_level="rrt"``
+=============  =========================================  ==========================================
+
+``make_planner(name, **overrides)`` builds one: the class's parameter
+dataclass with the preset, then the overrides (by dotted name,
+:mod:`stlplan.planners.params`), applied. Classes are imported when a
+planner of theirs is made, so listing the names costs nothing.
+:func:`register` adds a preset (a baseline, a variant, a test double).
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import time
+from dataclasses import dataclass, field
+
+from ..errors import ParameterError
+from .params import apply_overrides, flat_params
+
+__all__ = ["Preset", "register", "unregister", "make_planner", "planner_names", "planner_info", "preset",
+           "preset_class", "warm_up"]
+
+
+@dataclass(frozen=True)
+class Preset:
+    """A registered planner: ``name``, the class (``"module:Class"`` or the class), its preset
+    parameters, a one-line ``summary`` and the optional modules it ``requires``."""
+
+    name: str
+    cls: object
+    preset: dict = field(default_factory=dict)
+    summary: str = ""
+    requires: tuple[str, ...] = ()
+
+    def planner_class(self) -> type:
+        if isinstance(self.cls, str):
+            mod, _, attr = self.cls.partition(":")
+            return getattr(importlib.import_module(mod), attr)
+        return self.cls
+
+    def params(self):
+        """The preset's parameters (the class's defaults with the preset applied)."""
+        cls = self.planner_class()
+        if cls.Params is None:
+            return None
+        params, _ = apply_overrides(self.name, cls.Params(), self.preset)
+        return params
+
+    def defaults(self) -> dict:
+        """Every parameter of the preset by dotted name, with its value."""
+        p = self.params()
+        return {} if p is None else flat_params(p)
+
+
+_PRESETS: dict[str, Preset] = {}
+
+
+def register(name: str, cls, *, summary: str, requires: tuple[str, ...] = (), **preset) -> Preset:
+    """Register planner ``name``: class ``cls`` (or ``"module:Class"``) with ``preset`` parameters."""
+    if not isinstance(name, str) or not name or name != name.strip():
+        raise ParameterError(f"planner name: must be a non-empty string without surrounding spaces, got {name!r}")
+    if name in _PRESETS:
+        raise ParameterError(f"planner {name!r} is registered already")
+    p = Preset(name, cls, dict(preset), summary, tuple(requires))
+    _PRESETS[name] = p
+    return p
+
+
+def unregister(name: str) -> None:
+    """Remove a registered planner (test doubles)."""
+    _PRESETS.pop(name, None)
+
+
+def preset(name: str) -> Preset:
+    try:
+        return _PRESETS[name]
+    except KeyError:
+        raise ParameterError(f"planner: unknown {name!r} (known: {', '.join(sorted(_PRESETS))})") from None
+
+
+def preset_class(name: str) -> type:
+    """The planner class of the registered planner ``name``."""
+    return preset(name).planner_class()
+
+
+def make_planner(name: str, **overrides):
+    """Build the registered planner ``name`` with parameter overrides by (dotted) name."""
+    p = preset(name)
+    cls = p.planner_class()
+    planner = cls.__new__(cls)
+    planner.name = name  # before the parameters, whose errors name the planner
+    if cls.Params is None:
+        planner.__init__(**overrides)
+    else:
+        planner.__init__(p.params(), **overrides)
+    return planner
+
+
+def planner_names() -> list[str]:
+    return sorted(_PRESETS)
+
+
+def planner_info() -> list[Preset]:
+    """Every registered planner, by name."""
+    return [_PRESETS[n] for n in sorted(_PRESETS)]
+
+
+def available(p: Preset) -> bool:
+    """Whether the optional modules the planner needs are installed."""
+    return all(importlib.util.find_spec(m) is not None for m in p.requires)
+
+
+def warm_up() -> float:
+    """The one-time start-up of every registered planner whose dependencies are installed (kernels,
+    imports; :meth:`~stlplan.planners.base.Planner.startup`), e.g. before timing many solves in one
+    process. ``solve`` does its own planner's start-up anyway. Returns the seconds it took."""
+    t0 = time.perf_counter()
+    for p in planner_info():
+        if available(p):
+            make_planner(p.name).startup()
+    return time.perf_counter() - t0
+
+
+def _builtin() -> None:
+    P = "stlplan.planners."
+    register("cbot", P + "cbot:CBOTPlanner", summary="cBOT: constrained Bayesian-optimization tree search (one robot)")
+    register("rrt", P + "rrt:VectorRRT", summary="kinodynamic control-space RRT (one robot, numpy)")
+    register("ompl-rrt", P + "ompl_rrt:OMPLRRT", summary="kinodynamic control-space RRT (one robot, OMPL)",
+             requires=("ompl",))
+    register("stlcbot", P + "kcbs:KCBSPlanner", summary="STL-KCBS over cBOT (the paper's STLcBOT)",
+             low_level="cbot", detection="stl")
+    register("kcbot", P + "kcbs:KCBSPlanner", summary="K-CBS over cBOT (KcBOT)", low_level="cbot",
+             detection="intersect")
+    register("stlrrt", P + "kcbs:KCBSPlanner", summary="STL-KCBS over the kinodynamic RRT (STLRRT)",
+             low_level="rrt", detection="stl")
+    register("krrt", P + "kcbs:KCBSPlanner", summary="K-CBS over the kinodynamic RRT (KRRT)", low_level="rrt",
+             detection="intersect")
+    register("ppcbot", P + "prioritized:PrioritizedPlanner", summary="prioritized planning over cBOT (PPcBOT)",
+             low_level="cbot")
+    register("pprrt", P + "prioritized:PrioritizedPlanner",
+             summary="prioritized planning over the kinodynamic RRT (PPRRT)", low_level="rrt")
+
+
+_builtin()
