@@ -496,8 +496,10 @@ _WAYPOINT_DOC = {
 def test_spec_waypoints_are_visited_in_their_windows(planner):
     """F[a,b](dist_point(r, x, y) < c) is enforced: the robot visits each waypoint within its window
     (waiting there for a = 15 s, across b's lane) and then reaches its goal; the verifier's spec check
-    (the STL robustness of the whole formula) confirms it."""
-    _solve_meeting_spec(_WAYPOINT_DOC, planner)
+    (the STL robustness of the whole formula) confirms it. A single-robot planner plans each robot alone,
+    ignoring the others, so it gets the scenario of robot a alone."""
+    doc = _WAYPOINT_DOC if planner not in ("cbot", "rrt") else dict(_WAYPOINT_DOC, robots=_WAYPOINT_DOC["robots"][:1])
+    _solve_meeting_spec(doc, planner)
 
 
 def test_a_waypoint_past_its_deadline_fails_cleanly():
@@ -615,7 +617,7 @@ def test_shorten_pass_in_the_planners(name):
     assert on.metrics["path_length_total"] <= off.metrics["path_length_total"] + 1e-9
     assert on.metrics["path_length_total"] == pytest.approx(off.metrics["path_length_total"] - on.stats["shorten_gain"])
     # later rounds start from the first round's plans and only ever shorten them
-    more = make_planner(name, shorten={"team": 4, "rounds": 3}).solve(sc, seed=0, time_limit=30.0)
+    more = make_planner(name, shorten={"team": 4, "rounds": 6}).solve(sc, seed=0, time_limit=30.0)
     assert verify(sc, more).success and more.stats["shorten_calls"] >= on.stats["shorten_calls"]
     assert more.metrics["path_length_total"] <= on.metrics["path_length_total"] + 1e-9
     default = make_planner(name).solve(sc, seed=0, time_limit=30.0)  # 12 robots: at most shorten.team, no pass

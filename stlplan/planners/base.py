@@ -204,7 +204,7 @@ class LowLevelPlanner(Planner):
         for i, r in enumerate(scenario.robots):
             share = deadline.sub(deadline.remaining() / (n - i))
             cs = ConstraintSet(list(spec.avoid[i]), list(spec.reach[i]))
-            lp = meets_reach(plan_with_visits(self, r, scenario, cs, seed=seed + 7919 * i, deadline=share),
+            lp = meets_reach(plan_with_visits(self, r, scenario, cs, seed=derive_seed(seed, i), deadline=share),
                              spec.reach[i])
             for k, v in lp.stats.items():
                 if isinstance(v, (int, float)):

@@ -57,7 +57,7 @@ from ..gp import single_threaded_blas
 from ..model import Robot, Scenario
 from ..result import Status
 from .base import LowLevelPlanner
-from .plans import Deadline, GroupPlan, LowLevelPlan
+from .plans import Deadline, GroupPlan, LowLevelPlan, derive_seed
 from .cbot_params import CBOTParams
 from .cbot_search import CBOTQuery, TreeSearch
 
@@ -168,7 +168,7 @@ class CBOTPlanner(LowLevelPlanner):
             lp.stats["warm"] = f"replanned from t={kr * scenario.dt:.1f} s"
             return lp
         back = lp.stats
-        lp = self._tree(robot, scenario, cons, seed + 1, deadline, pb=pb)
+        lp = self._tree(robot, scenario, cons, derive_seed(seed, 1), deadline, pb=pb)
         for k in ("samples", "expansions", "gp_fits", "failures"):
             lp.stats[k] = lp.stats.get(k, 0) + back.get(k, 0)
         lp.stats["warm"] = "fell back to a full plan"
@@ -183,7 +183,8 @@ class CBOTPlanner(LowLevelPlanner):
         pb = CBOTQuery(robot, scenario, cons, self.params)
         while True:
             last = deadline.remaining() <= 2.0 * T
-            lp = self._tree(robot, scenario, cons, seed + 7919 * k, deadline if last else deadline.sub(T), pb=pb)
+            lp = self._tree(robot, scenario, cons, derive_seed(seed, k), deadline if last else deadline.sub(T),
+                            pb=pb)
             for key in ("samples", "expansions", "gp_fits", "failures", "leads"):
                 total[key] = total.get(key, 0) + lp.stats.get(key, 0)
             if lp or last or deadline.expired() or lp.message.startswith("start blocked"):

@@ -45,7 +45,7 @@ from ..geometry import pair_clearance
 from ..gp import best_feasible, constrained_ei, fit_many, probability_of_feasibility, single_threaded_blas
 from ..model import Scenario
 from ..result import Status
-from .plans import Deadline, GroupPlan, LowLevelPlan
+from .plans import Deadline, GroupPlan, LowLevelPlan, derive_seed
 from .cbot_params import CBOTParams
 from .cbot_search import CBOTQuery, random_valid_node, window_points
 
@@ -148,7 +148,7 @@ def _search(sc, members, robots, pbs, P, rng, seed, deadline, max_nodes):
         nf = len(free)
         n = P.window.samples + 5 * max(0, nf - 1)
         if nf:
-            U = _disc_points(n, nf, seed, rng.random(2 * nf))
+            U = _disc_points(n, nf, derive_seed(seed, 1), rng.random(2 * nf))
             Zs = np.concatenate([np.zeros((1, nf, 2)), U], axis=0)  # z = 0 keeps the current velocities
         else:
             Zs = np.zeros((1, 0, 2))
@@ -179,7 +179,7 @@ def _search(sc, members, robots, pbs, P, rng, seed, deadline, max_nodes):
         pick_X = None
         if nf:
             Zf = Zs.reshape(len(Zs), -1)
-            cand = _disc_points(P.window.candidates, nf, seed + 1, rng.random(2 * nf))
+            cand = _disc_points(P.window.candidates, nf, derive_seed(seed, 2), rng.random(2 * nf))
             Zall = np.concatenate([Zf, cand.reshape(len(cand), -1)], axis=0)
             Y = np.column_stack([J, C])
             opt = "bfgs" if (P.gp.hyper_every > 0 and it % P.gp.hyper_every == 1) else None

@@ -25,7 +25,7 @@ from ..guide import SpaceTimeLead
 from ..model import Robot, Scenario
 from ..qmc import scrambled_sobol
 from ..result import Status
-from .plans import Deadline, LowLevelPlan
+from .plans import Deadline, LowLevelPlan, derive_seed
 from .cbot_params import CBOTParams
 from .space import RobotSpace
 
@@ -313,8 +313,8 @@ class TreeSearch:
         kroot = len(prefix) - 1
         pb.lead = None
         stats = self.stats
-        Ubase = window_points(P.window.samples, self.seed)
-        Ucand = window_points(P.window.candidates, self.seed + 1)
+        Ubase = window_points(P.window.samples, derive_seed(self.seed, 1))
+        Ucand = window_points(P.window.candidates, derive_seed(self.seed, 2))
         vlo = np.array([lim.v_min, -lim.omega_max])
         vhi = np.array([lim.v_max, lim.omega_max])
         tk_look = dt * np.arange(look + 1)

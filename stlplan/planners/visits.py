@@ -91,7 +91,7 @@ def plan_with_visits(low, robot: Robot, scenario: Scenario, constraints: Constra
             _variant(scenario, scenario.goal_radius, by)
         items = [dataclasses.replace(c, t_s=max(c.t_s, t_here)) for c in constraints.items if c.t_e >= t_here]
         budget = deadline.sub(deadline.remaining() / (len(legs) - k))
-        lp = low.plan(leg, sc, ConstraintSet(items), seed=seed + 104729 * k, deadline=budget)
+        lp = low.plan(leg, sc, ConstraintSet(items), seed=derive_seed(seed, k), deadline=budget)
         for key, v in lp.stats.items():
             if isinstance(v, (int, float)) and not isinstance(v, bool):
                 stats[key] = stats.get(key, 0) + v
