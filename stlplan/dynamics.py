@@ -107,6 +107,8 @@ def rollout_commands(S0: np.ndarray, cmd: np.ndarray, steps: int, h: float, lim:
     S = np.ascontiguousarray(S0, dtype=float).reshape(-1, STATE_DIM)
     if len(S) not in (1, B):
         raise ParameterError(f"S0: must hold one state or one per command ({B}), got {len(S)}")
+    if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 0:
+        raise ParameterError(f"steps: must be a non-negative integer, got {steps!r}")
     if backend == "compiled":
         # the kernel clips the commands to the velocity limits and broadcasts one start state itself
         return kernels.rollout(S, cmd, int(steps), float(h), float(lim.v_min), float(lim.v_max),

@@ -25,7 +25,8 @@ __all__ = ["Unicycle", "SingleIntegrator", "Dynamics", "BoxObstacle", "CircleObs
 class Unicycle:
     """Unicycle limits (paper defaults): state (x, y, theta, v, omega).
 
-    ``v`` in [v_min, v_max], ``|omega| <= omega_max``, ``|dv/dt| <= a_max``,
+    ``v`` in [v_min, v_max] with ``v_min <= 0`` (negative: the robot may reverse; it
+    starts and ends at rest), ``|omega| <= omega_max``, ``|dv/dt| <= a_max``,
     ``|domega/dt| <= alpha_max``.
     """
 
@@ -213,6 +214,3 @@ class Scenario:
     @property
     def n_robots(self) -> int:
         return len(self.robots)
-
-    def to_dict(self) -> dict:
-        return scenario_to_dict(self)

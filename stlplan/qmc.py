@@ -12,7 +12,7 @@ points of two coordinates put exactly one point into every elementary box
 of area ``2**-m``.
 
 The random bits are drawn from ``numpy.random.default_rng(seed)`` in the
-order scipy's ``scipy.stats.qmc.Sobol(d, scramble=True, rng=seed)`` draws
+order scipy's ``scipy.stats.qmc.Sobol(d, scramble=True, seed=seed)`` draws
 them (the shift's bits, then the matrices), so the points are the ones that
 scipy, which cBOT used before, gives for the same seed: the tests compare
 both, scrambled and not. Importing ``scipy.stats`` takes about 0.6 s, more
@@ -121,5 +121,5 @@ def _scrambled_cached(n: int, d: int, seed: int) -> np.ndarray:
 def scrambled_sobol(n: int, d: int, seed: int) -> np.ndarray:
     """``n`` scrambled Sobol points in [0, 1)^d (read-only, cached per ``(n, d, seed)``): the first n of
     the ``2**ceil(log2 n)`` points of one scramble drawn from ``seed`` (module docstring), i.e.
-    ``scipy.stats.qmc.Sobol(d, rng=seed).random_base2(m)[:n]``."""
+    ``scipy.stats.qmc.Sobol(d, seed=seed).random_base2(m)[:n]``."""
     return _scrambled_cached(int(n), int(d), int(seed))

@@ -159,10 +159,10 @@ def _parse_dynamics(d: Any, path: str) -> Dynamics:
         u = Unicycle()
         vals = {}
         for k in ("v_min", "v_max", "a_max", "omega_max", "alpha_max"):
-            vals[k] = _num(d.get(k), f"{path}.{k}", default=getattr(u, k), nonneg=(k == "v_min"),
-                           positive=(k != "v_min"))
-        if vals["v_min"] > vals["v_max"]:
-            raise _err(f"{path}.v_min", "must be <= v_max")
+            vals[k] = _num(d.get(k), f"{path}.{k}", default=getattr(u, k), positive=(k != "v_min"))
+        if vals["v_min"] > 0:
+            raise _err(f"{path}.v_min", f"must be <= 0 (a unicycle starts and ends at rest; a negative v_min is a "
+                                        f"robot that may reverse), got {vals['v_min']:g}")
         return Unicycle(**vals)
     if model == "single_integrator":
         _check_keys(d, {"model", "v_max", "norm"}, path)

@@ -64,7 +64,7 @@ def _dispatch(types: dict) -> dict:
 
 _UNICYCLE_SCHEMA = {"type": "object", "additionalProperties": False, "properties": {
     "model": {"const": "unicycle"},
-    "v_min": _num_schema(minimum=0), "v_max": _num_schema(exclusiveMinimum=0),
+    "v_min": _num_schema(maximum=0), "v_max": _num_schema(exclusiveMinimum=0),
     "a_max": _num_schema(exclusiveMinimum=0), "omega_max": _num_schema(exclusiveMinimum=0),
     "alpha_max": _num_schema(exclusiveMinimum=0)}}
 _SINGLE_INTEGRATOR_SCHEMA = {"type": "object", "additionalProperties": False, "required": ["model"], "properties": {

@@ -258,6 +258,17 @@ def test_bad_rollout_arguments_are_refused(S0, cmd, kw, match):
         rollout_commands(S0, cmd, 5, 0.1, Unicycle(), **kw)
 
 
+@pytest.mark.parametrize("steps", [-1, 2.5, True], ids=["negative", "fraction", "bool"])
+@pytest.mark.parametrize("backend", ["compiled", "numpy"])
+def test_rollout_steps_must_be_a_non_negative_integer(steps, backend):
+    """A negative count once made the compiled kernel write past its output array."""
+    from stlplan.errors import ParameterError
+
+    with pytest.raises(ParameterError, match="steps: must be a non-negative integer"):
+        rollout_commands(np.zeros(5), np.zeros((3, 2)), steps, 0.1, Unicycle(), backend=backend)
+    assert rollout_commands(np.zeros(5), np.zeros((3, 2)), 0, 0.1, Unicycle(), backend=backend).shape == (3, 1, 5)
+
+
 def test_steer_to_refuses_a_partial_state():
     with pytest.raises(ValueError):
         steer_to(np.zeros(4), [1.0, 1.0], 0.1, Unicycle(), 0.1, 10)

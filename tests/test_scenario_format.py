@@ -89,6 +89,8 @@ GOOD_DOCS = {
     "blank_spec_is_none": {**minimal(), "spec": "   "},
     "empty_lists": {**minimal(), "obstacles": [], "dynamic_obstacles": []},
     "int_numbers": {**minimal(), "dt": 1, "horizon": 30, "epsilon": 0},
+    "reversing": {**minimal(), "robots": [{"name": "r0", "start": [1, 1], "goal": [8, 8],
+                                           "dynamics": {"model": "unicycle", "v_min": -0.5, "v_max": 0.5}}]},
     "any_robot_names": {**minimal(), "bounds": [0, 0, 14, 10], "robots": [
         {"name": n, "start": [1 + 2 * i, 1], "goal": [1 + 2 * i, 8]}
         for i, n in enumerate(["amr-01", "uav.2", "Turtle Bot 3", "ロボット1", "G", " "])],
@@ -296,8 +298,8 @@ BAD = [
      "robots[1].dynamics.norm: must be '2' or 'inf', got '1'"),
     ("v_max_zero", _with(["robots", 1, "dynamics", "v_max"], 0), "robots[1].dynamics.v_max: must be > 0"),
     ("a_max_zero", _with(["robots", 0, "dynamics", "a_max"], 0.0), "robots[0].dynamics.a_max: must be > 0"),
-    ("v_min_neg", _with(["robots", 0, "dynamics", "v_min"], -0.5), "robots[0].dynamics.v_min: must be >= 0"),
-    ("v_min_gt_v_max", _with(["robots", 0, "dynamics", "v_min"], 2.0), "robots[0].dynamics.v_min: must be <= v_max"),
+    ("v_min_pos", _with(["robots", 0, "dynamics", "v_min"], 0.2), "robots[0].dynamics.v_min: must be <= 0"),
+    ("v_min_gt_v_max", _with(["robots", 0, "dynamics", "v_min"], 2.0), "robots[0].dynamics.v_min: must be <= 0"),
     ("dt_zero", _with(["dt"], 0), "dt: must be > 0"),
     ("dt_str", _with(["dt"], "0.1"), "dt: must be a number, got str"),
     ("dt_gt_horizon", _with(["dt"], 100.0), "dt: must be <= horizon"),
@@ -404,7 +406,7 @@ STRUCTURAL_IDS = {"not_object", "format_missing", "format_bad", "unknown_top", "
                 "robot_not_object", "robot_unknown", "robot_size", "robot_name_empty", "robot_name_number",
                 "robot_name_null", "robot_name_list", "start_missing", "start_len", "goal_len", "shape_bad", "start_time_neg",
                 "dynamics_not_object", "model_bad", "unicycle_norm", "si_a_max", "norm_bad", "v_max_zero",
-                "a_max_zero", "v_min_neg", "dt_zero", "dt_str", "goal_radius_zero", "epsilon_neg", "spec_type",
+                "a_max_zero", "v_min_pos", "dt_zero", "dt_str", "goal_radius_zero", "epsilon_neg", "spec_type",
                 "meta_type", "bounds_bool"}
 STRUCTURAL = [b for b in BAD if b[0] in STRUCTURAL_IDS]
 

@@ -597,3 +597,37 @@ def test_exact_robot_minima_match_dense_sampling(seed, shapes):
     exact = rep.min_clearance["robots"]
     assert dense - 2e-3 <= exact <= dense + 1e-9
     assert (exact > 0) == (not any("collide" in p for p in rep.problems))
+
+
+# --------------------------------------------------------------------------- robots that reverse (v_min < 0)
+def _reversing_scenario():
+    rev = {"model": "unicycle", "v_min": -0.5, "v_max": 0.5, "a_max": 0.4, "omega_max": 0.6981, "alpha_max": 2.0472}
+    return scenario(robots={0: {"start": [2, -1, math.pi], "dynamics": rev}})
+
+
+def test_a_robot_that_reverses_to_its_goal_is_accepted(good):
+    """r0 faces away from its goal (+x) and backs all the way there: negative speeds within v_min pass."""
+    back = [(-a, al) for a, al in PROFILE]
+    a0 = integrate((-2, -1, math.pi), back, DT)  # facing -x at x = -2, reversing toward +x to the goal
+    sc = _reversing_scenario()
+    sc = scenario(robots={0: {"start": [-2, -1, math.pi], "dynamics": sc.robots[0].dynamics.to_dict()}})
+    assert a0[:, 4].min() < -0.3 and a0[-1, 1] == pytest.approx(2.0, abs=0.05)
+    rep = verify(sc, solved(traj("r0", a0), traj("r1", good[1])))
+    assert_checks(rep)
+
+
+def test_reversing_beyond_v_min_or_ending_in_reverse_is_refused(good):
+    sc = scenario(robots={0: {"start": [-2, -1, math.pi], "dynamics": {"model": "unicycle", "v_min": -0.2,
+                                                                        "v_max": 0.5, "a_max": 0.4}}})
+    a0 = integrate((-2, -1, math.pi), [(-a, al) for a, al in PROFILE], DT)  # reverses at 0.4 m/s > |v_min|
+    rep = verify(sc, solved(traj("r0", a0), traj("r1", good[1])))
+    assert_checks(rep, kinodynamic=False)
+    assert "< v_min = -0.2 m/s" in problems_of(rep, "kinodynamic")
+    # still reversing at 0.4 m/s when the trajectory ends (inside the goal region): not at rest
+    sc = _reversing_scenario()
+    sc = scenario(robots={0: {"start": [-2, -1, math.pi], "dynamics": sc.robots[0].dynamics.to_dict()}})
+    a0 = integrate((-2, -1, math.pi), [(-0.4, 0.0)] * 10 + [(0.0, 0.0)] * 100, DT)
+    k = int(np.flatnonzero(a0[:, 1] >= 1.9)[0])
+    rep = verify(sc, solved(traj("r0", a0[: k + 1]), traj("r1", good[1])))
+    assert_checks(rep, kinodynamic=False)
+    assert "r0 is not at rest at its last sample" in problems_of(rep, "kinodynamic")

@@ -27,7 +27,7 @@ def window_objective(X, Z, F, x0, y0, h, nx, ny, euclid, gx, gy, a_max, length_w
     out = np.empty(B)
     for b in range(B):
         x, y, th, v = X[b, S - 1, 0], X[b, S - 1, 1], X[b, S - 1, 2], X[b, S - 1, 3]
-        brake = v * v / (2.0 * a_max)
+        brake = v * abs(v) / (2.0 * a_max)  # signed: behind the robot when it reverses
         px, py = x + brake * math.cos(th), y + brake * math.sin(th)
         if euclid:
             D = math.hypot(gx - px, gy - py)
@@ -43,7 +43,7 @@ def window_objective(X, Z, F, x0, y0, h, nx, ny, euclid, gx, gy, a_max, length_w
             dgy = (1 - fu) * (f01 - f00) + fu * (f11 - f10)
             desc = math.atan2(-dgy, -dgx)
         mis = 1.0 - math.cos(th - desc)
-        L = brake
+        L = abs(brake)
         for s in range(1, S):
             L += math.hypot(X[b, s, 0] - X[b, s - 1, 0], X[b, s, 1] - X[b, s - 1, 1])
         J = D + length_w * L + heading_w * mis * min(D / 0.5, 1.0)

@@ -142,7 +142,7 @@ def _search(sc, members, robots, pbs, P, rng, seed, deadline, max_nodes):
                 continue
             sp = pb.stop_point(S[m])
             if (np.max(np.abs(sp - goals[m])) <= sc.goal_radius - 0.5 * pb.lim.v_max * dt - 1e-6
-                    and pb.lim.v_min <= 0.0 and pb.parked_ok(sp, t_c + S[m, 3] / pb.lim.a_max + dt)):
+                    and pb.parked_ok(sp, t_c + abs(S[m, 3]) / pb.lim.a_max + dt)):
                 continue  # brake: command (0, 0)
             free.append(m)
         nf = len(free)

@@ -217,7 +217,7 @@ class TreeSearch:
         _, desc = pb.field.value_and_heading(S[None, :2])
         turn = abs(math.remainder(float(desc[0]) - S[2], 2.0 * math.pi))
         # a robot at rest turns on the spot first, then speeds up (half the time to v_max is lost)
-        hold = (turn / lim.omega_max + 0.5 * lim.v_max / lim.a_max) if S[3] < 0.05 else 0.0
+        hold = (turn / lim.omega_max + 0.5 * lim.v_max / lim.a_max) if abs(S[3]) < 0.05 else 0.0
         self.stats["leads"] = self.stats.get("leads", 0) + 1
         L = P.lead
         return SpaceTimeLead.build(self.scenario, self.robot, self.cons, S[:2], self.dt * tree.k[i], field=pb.field,

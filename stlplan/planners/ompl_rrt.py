@@ -138,7 +138,7 @@ class OMPLRRT(RRTBase):
 
             def sampleGoal(self, s):
                 x, y = grng.uniform(glo, ghi)
-                copy_in(s, [float(x), float(y), float(grng.uniform(-np.pi, np.pi)), lim.v_min, 0.0,
+                copy_in(s, [float(x), float(y), float(grng.uniform(-np.pi, np.pi)), 0.0, 0.0,
                             float(grng.uniform(t0, t_hi))])
 
             def maxSampleCount(self):

@@ -29,7 +29,7 @@ Validity (both planners; the certified check of :class:`~stlplan.planners.space.
     plus the fastest obstacle's speed times the step), which bounds its minimum
     from the two end values; segments too close to call are subdivided.
 Goal
-    A state is a goal state when braking from it (``v`` to ``v_min`` at
+    A state is a goal state when braking from it (``v`` to 0 at
     ``a_max``, ``omega`` to 0 at ``alpha_max``) is valid, ends with
     ``||p - goal||_inf <= goal_radius`` before the horizon, and the robot can
     then rest there for good (moving obstacles and constraints included). The
@@ -165,7 +165,7 @@ class RRTQuery(RobotSpace):
             glo = np.maximum(self.goal - self.goal_r, self.lo)
             ghi = np.minimum(self.goal + self.goal_r, self.hi)
             X[g, 0:2] = rng.uniform(glo, np.maximum(ghi, glo), size=(len(g), 2))
-            X[g, 3] = lim.v_min
+            X[g, 3] = 0.0
             X[g, 4] = 0.0
             X[g, 2] = np.nan  # any heading, any time (see _weights)
         return X
@@ -210,7 +210,7 @@ class RRTQuery(RobotSpace):
 
 
 def _start_state(robot: Robot) -> np.ndarray:
-    v0 = robot.dynamics.v_min
+    v0 = 0.0  # at rest
     return np.array([robot.start[0], robot.start[1], float(_wrap(robot.start[2])), v0, 0.0])
 
 

@@ -101,20 +101,15 @@ class RobotSpace:
 
     # ---------------------------------------------------------------- states
     def start_state(self) -> np.ndarray:
-        """The start state (x, y, theta, v, omega): at rest (``v`` the rest speed), heading as given."""
+        """The start state (x, y, theta, v, omega): at rest, heading as given."""
         r = self.robot
-        return np.array([r.start[0], r.start[1], r.start[2], self.rest_speed(), 0.0])
-
-    def rest_speed(self) -> float:
-        """The speed the robot rests at: 0, or ``v_min`` when that is above 0 (a robot that cannot stop)."""
-        return max(self.lim.v_min, 0.0)
+        return np.array([r.start[0], r.start[1], r.start[2], 0.0, 0.0])
 
     def stop_point(self, S: np.ndarray) -> np.ndarray:
         """Where a robot in states S (..., 5) comes to rest braking at ``a_max`` along its heading (behind it
-        when reversing)."""
+        when it reverses, ``v < 0``)."""
         v = S[..., 3]
-        lim = self.lim
-        d = (v * v - lim.v_min ** 2) / (2.0 * lim.a_max) if lim.v_min > 0 else v * np.abs(v) / (2.0 * lim.a_max)
+        d = v * np.abs(v) / (2.0 * self.lim.a_max)
         return S[..., :2] + d[..., None] * np.stack([np.cos(S[..., 2]), np.sin(S[..., 2])], axis=-1)
 
     # ---------------------------------------------------------------- sampled check (cBOT)
@@ -135,7 +130,7 @@ class RobotSpace:
 
     def brake(self, S: np.ndarray) -> np.ndarray:
         """Rollout braking to rest from state S (5,) -> (k+1, 5), with one sample at rest at its end."""
-        steps = int(math.ceil(max(S[3] / self.lim.a_max, abs(S[4]) / self.lim.alpha_max) / self.dt - 1e-9)) + 1
+        steps = int(math.ceil(max(abs(S[3]) / self.lim.a_max, abs(S[4]) / self.lim.alpha_max) / self.dt - 1e-9)) + 1
         return rollout_commands(S, np.zeros((1, 2)), steps, self.dt, self.lim)[0]
 
     def parked_ok(self, p: np.ndarray, t0: float) -> bool:
@@ -166,21 +161,19 @@ class RobotSpace:
 
     # ---------------------------------------------------------------- certified check (RRTs)
     def brake_steps(self, S: np.ndarray) -> np.ndarray:
-        """Steps needed to reach (v_min, 0) from states S (B,5): (B,) ints."""
+        """Steps needed to come to rest, (v, omega) = (0, 0), from states S (B,5): (B,) ints."""
         lim, h = self.lim, self.dt
-        n = np.maximum((S[:, 3] - lim.v_min) / (lim.a_max * h), np.abs(S[:, 4]) / (lim.alpha_max * h))
+        n = np.maximum(np.abs(S[:, 3]) / (lim.a_max * h), np.abs(S[:, 4]) / (lim.alpha_max * h))
         return np.ceil(n - 1e-9).astype(int).clip(0)
 
     def brake_rollouts(self, S: np.ndarray, n: int) -> np.ndarray:
         """Braking rollouts of n steps from states S (B,5): (B, n+1, 5), ending at rest."""
         lim, h = self.lim, self.dt
-        cmd = np.zeros((len(S), 2))
-        cmd[:, 0] = lim.v_min
-        out = rollout_commands(S, cmd, n, h, lim)
+        out = rollout_commands(S, np.zeros((len(S), 2)), n, h, lim)
         if n > 0:
             last = self.brake_steps(S)
             for b in range(len(S)):
-                out[b, last[b]:, 3] = lim.v_min
+                out[b, last[b]:, 3] = 0.0
                 out[b, last[b]:, 4] = 0.0
         return out
 
@@ -274,8 +267,8 @@ class RobotSpace:
     # ---------------------------------------------------------------- goal
     def near_goal(self, S: np.ndarray) -> np.ndarray:
         """Cheap necessary condition for the goal test: (B,) bool."""
-        v = S[:, 3] - self.lim.v_min
-        reach = v * (v / (2 * self.lim.a_max) + 2 * self.dt) + self.lim.v_min * self.dt * (self.brake_steps(S) + 1)
+        v = np.abs(S[:, 3])
+        reach = v * (v / (2 * self.lim.a_max) + 2 * self.dt)
         return np.max(np.abs(S[:, :2] - self.goal), axis=1) <= self.goal_r + reach
 
     def goal_brake(self, S: np.ndarray, k: int) -> np.ndarray | None:

@@ -93,10 +93,10 @@ def _check_unicycle(chk: Checker, rb: Robot, tr: Trajectory) -> None:
            lambda a: f"turn rate |omega| = {abs(a):.6g} rad/s > omega_max = {u.omega_max:g} rad/s")
     dt = float(chk.sc.dt)
     for k, label in ((0, "first"), (len(t) - 1, "last")):
-        if v[k] > u.a_max * dt * rel + tol.rest or abs(om[k]) > u.alpha_max * dt * rel + tol.rest:
+        if abs(v[k]) > u.a_max * dt * rel + tol.rest or abs(om[k]) > u.alpha_max * dt * rel + tol.rest:
             why = "starts moving" if k == 0 else "is still moving when its trajectory ends"
             chk.fail("kinodynamic", f"{name} is not at rest at its {label} sample (t={t[k]:.2f} s): "
-                                    f"v = {v[k]:.4g} m/s, omega = {om[k]:.4g} rad/s (rest means v <= a_max dt "
+                                    f"v = {v[k]:.4g} m/s, omega = {om[k]:.4g} rad/s (rest means |v| <= a_max dt "
                                     f"= {u.a_max * dt:.4g}, |omega| <= alpha_max dt = {u.alpha_max * dt:.4g}); "
                                     f"it {why}")
     if len(t) < 2:
