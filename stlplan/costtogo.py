@@ -10,9 +10,9 @@ queried with bilinear interpolation. The Dijkstra runs compiled on the grid
 itself (:func:`grid_distances`, compiled); :func:`grid_distances_scipy`, the
 same search as a sparse graph for scipy, is its reference (equal to the
 last bit in the tests) and slower (docs/decisions/015-compiled-kernels.md).
-Cells blocked for the footprint carry the value of the nearest free cell
-plus the distance to it, so the field is continuous and still points out of
-obstacles. Without static obstacles the field is the exact Euclidean
+Cells no path reaches (blocked for the footprint, or cut off) carry the value
+of the nearest reachable cell plus the distance to it, plus two cells, so the
+field is continuous there and still points out of obstacles. Without static obstacles the field is the exact Euclidean
 distance (no grid).
 
 Examples
@@ -120,6 +120,20 @@ def grid_distances(free: np.ndarray, h: float, seeds: np.ndarray, d0: np.ndarray
                                  np.array(d0, dtype=float).reshape(-1))
 
 
+def nearest_fill(feature: np.ndarray, values: np.ndarray, h: float) -> np.ndarray:
+    """Every cell: the value of the nearest ``feature`` cell (Euclidean) plus the distance to it (cell size
+    ``h``). The nearest cells are :func:`stlplan.kernels.dijkstra.nearest_feature`'s, those of
+    ``scipy.ndimage.distance_transform_edt(~feature, return_indices=True)`` (ties broken in exact cell
+    units, not after scaling by ``h``)."""
+    nx, ny = feature.shape
+    ni = np.empty((nx, ny), np.int64)
+    nj = np.empty((nx, ny), np.int64)
+    d2 = np.empty((nx, ny))
+    kernels.nearest_feature(np.ascontiguousarray(feature, dtype=bool), ni, nj, d2)
+    I, J = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
+    return values[ni, nj] + np.sqrt(((ni - I) * h) ** 2 + ((nj - J) * h) ** 2)
+
+
 class CostToGo:
     """Geodesic distance-to-goal field on a grid.
 
@@ -139,8 +153,6 @@ class CostToGo:
         self.euclidean = not scenario.obstacles
         if self.euclidean:
             return
-        from scipy import ndimage
-
         xmin, ymin, xmax, ymax = scenario.bounds
         ext = max(xmax - xmin, ymax - ymin)
         h = float(np.clip(ext / 160.0, 0.08, 0.25)) if resolution is None else float(resolution)
@@ -160,11 +172,9 @@ class CostToGo:
         dist = grid_distances(free, h, near, d0)
         reach = np.isfinite(dist)
         if reach.any():
-            far = ~reach
-            # nearest reachable cell for every other cell; value = its value + distance to it
-            dt_, (ii, jj) = ndimage.distance_transform_edt(far, sampling=h, return_indices=True)
-            filled = dist[ii, jj] + dt_
-            filled = np.where(reach, dist, filled + 2.0 * h)
+            # every other cell (inside obstacles, or cut off): the value of the nearest reachable cell plus the
+            # distance to it, plus two cells, so that the field rises out of the free space
+            filled = np.where(reach, dist, nearest_fill(reach, dist, h) + 2.0 * h)
         else:
             X, Y = np.meshgrid(gx, gy, indexing="ij")
             filled = np.hypot(X - goal[0], Y - goal[1])

@@ -440,9 +440,6 @@ class _VisGraph:
         return idx, np.hypot(*(self.V[idx] - p[None, :]).T)
 
     def shortest(self, s, g) -> float:
-        from scipy.sparse import coo_matrix
-        from scipy.sparse.csgraph import dijkstra
-
         s, g = np.asarray(s, float), np.asarray(g, float)
         straight = float(np.hypot(*(g - s)))
         if self._visible(s[None], g[None])[0]:
@@ -457,10 +454,22 @@ class _VisGraph:
         rows = np.concatenate([self.EI, np.full(len(si), n), np.full(len(gi), n + 1)])
         cols = np.concatenate([self.EJ, si, gi])
         w = np.concatenate([self.EW, sw, gw])
-        w = np.maximum(w, 1e-300)  # csgraph: explicit zeros would not be edges
-        M = coo_matrix((w, (rows, cols)), shape=(n + 2, n + 2)).tocsr()
-        d = dijkstra(M, directed=False, indices=n)[n + 1]
+        indptr, indices, weights = csr_graph(n + 2, rows, cols, w)
+        d = kernels.graph_dijkstra(indptr, indices, weights, n, n + 1)
         return float(d) if np.isfinite(d) else straight
+
+
+def csr_graph(n: int, rows: np.ndarray, cols: np.ndarray, weights: np.ndarray):
+    """The undirected graph of ``n`` nodes with edges (rows[e], cols[e], weights[e]) in CSR form, both
+    directions: ``(indptr (n + 1,), indices, weights)``, int64, int64, float64 (the form of
+    :func:`stlplan.kernels.graph.graph_dijkstra`)."""
+    r = np.concatenate([rows, cols]).astype(np.int64)
+    c = np.concatenate([cols, rows]).astype(np.int64)
+    w = np.concatenate([weights, weights]).astype(float)
+    order = np.argsort(r, kind="stable")
+    indptr = np.zeros(n + 1, np.int64)
+    np.cumsum(np.bincount(r, minlength=n), out=indptr[1:])
+    return indptr, np.ascontiguousarray(c[order]), np.ascontiguousarray(w[order])
 
 
 _VG_CACHE: dict = {}

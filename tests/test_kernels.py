@@ -63,6 +63,16 @@ def _kernel_calls():
     back = np.zeros((n, 2), np.int64)
     kernels.lead_walk_back(layers[:n].copy(), n, 20, 20, rng.uniform(0, 5, (30, 25)), 0.1, none, False, back)
     out["lead_walk_back"] = back
+    mu, sd = rng.normal(size=(30, 3)), rng.uniform(0, 1, (30, 3))
+    sd[::4] = 0.0
+    out["constrained_ei"] = (kernels.constrained_ei(mu, sd, True, 0.1, 1e-12),
+                             kernels.constrained_ei(mu, sd, False, 0.0, 1e-12))
+    out["feasibility"] = kernels.feasibility(mu, sd, 1, 1e-12)
+    indptr = np.arange(0, 31, 3, dtype=np.int64)
+    out["graph_dijkstra"] = kernels.graph_dijkstra(indptr, rng.integers(0, 10, 30), rng.uniform(0, 2, 30), 0, 9)
+    ni, nj, d2 = np.empty((30, 25), np.int64), np.empty((30, 25), np.int64), np.empty((30, 25))
+    kernels.nearest_feature(rng.random((30, 25)) > 0.95, ni, nj, d2)
+    out["nearest_feature"] = (ni, nj, d2)
     return out
 
 
@@ -257,3 +267,81 @@ def test_lead_kernels_match_the_numpy_reference(seed):
                                    restricted, back)
             assert np.array_equal(back, lead_reference.walk_back(ref, goal, F, 0.2, allow_ref))
     assert found > 0
+
+
+# --------------------------------------------------------------------------- acquisition (cBOT's CEI)
+@pytest.mark.parametrize("seed", range(4))
+def test_compiled_acquisition_matches_the_scipy_reference(seed):
+    """CEI and PoF of the compiled kernel equal gp.acquisition's numpy/scipy.special forms (tails of the
+    normal distribution, zero standard deviations, no incumbent, a single or no constraint)."""
+    from stlplan.gp import acquisition as acq
+
+    rng = np.random.default_rng(seed)
+    for K in (0, 1, 3):
+        mu = rng.normal(scale=[3.0] + [10.0] * K, size=(200, 1 + K))
+        sd = rng.uniform(0, 2, (200, 1 + K)) * (rng.random((200, 1 + K)) > 0.2)
+        best = float(rng.normal())
+        pof = acq.probability_of_feasibility(mu[:, 1:], sd[:, 1:]) if K else np.ones(200)
+        ref = acq.expected_improvement(mu[:, 0], sd[:, 0], best) * pof
+        # deep in the lower tail EI = imp Phi(z) + sigma phi(z) cancels: both forms lose digits there alike
+        np.testing.assert_allclose(acq.models_cei(mu, sd, best), ref, rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(acq.models_cei(mu, sd, None), pof, rtol=1e-12, atol=1e-300)
+        np.testing.assert_allclose(acq.models_pof(mu, sd), pof, rtol=1e-12, atol=1e-300)
+    z = np.linspace(-37, 37, 2001)  # below -37.5 scipy flushes the subnormal tail to 0
+    one = np.ones_like(z)
+    np.testing.assert_allclose(kernels.feasibility(np.column_stack([-z]), np.column_stack([one]), 0, 1e-12),
+                               acq.ndtr(z), rtol=1e-12, atol=1e-300)
+
+
+# --------------------------------------------------------------------------- visibility-graph Dijkstra
+@pytest.mark.parametrize("seed", range(5))
+def test_compiled_graph_dijkstra_matches_scipy(seed):
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    from stlplan.geometry import csr_graph
+
+    rng = np.random.default_rng(seed)
+    n = 60
+    m = 150 if seed else 40  # the sparse one has unreachable nodes
+    rows, cols = rng.integers(0, n, m), rng.integers(0, n, m)
+    keep = rows != cols
+    rows, cols, w = rows[keep], cols[keep], rng.uniform(0.1, 3.0, keep.sum())
+    indptr, indices, weights = csr_graph(n, rows, cols, w)
+    # scipy keeps the lightest of parallel edges; so does a shortest path
+    A = np.full((n, n), np.inf)
+    for r, c, x in zip(rows, cols, w):
+        A[r, c] = A[c, r] = min(A[r, c], x)
+    G = csr_matrix(np.where(np.isfinite(A), A, 0.0))
+    D = dijkstra(G, directed=False)
+    got = np.array([[kernels.graph_dijkstra(indptr, indices, weights, s, t) for t in range(n)] for s in range(n)])
+    np.testing.assert_allclose(got, D, rtol=1e-12)
+    assert seed or np.isinf(D).any()
+
+
+# --------------------------------------------------------------------------- nearest-feature transform
+@pytest.mark.parametrize("density", [0.002, 0.05, 0.5])
+def test_nearest_feature_matches_ndimage(density):
+    """Indices (ties included) and distances of the nearest feature cell equal scipy.ndimage's exact
+    Euclidean distance transform; a grid without features gives -1 and inf."""
+    from scipy import ndimage
+
+    from stlplan.costtogo import nearest_fill
+
+    rng = np.random.default_rng(int(density * 1000))
+    feature = rng.random((97, 131)) < density
+    feature[40:60, 70] = True  # long straight runs give many equally near features
+    ni, nj, d2 = np.empty(feature.shape, np.int64), np.empty(feature.shape, np.int64), np.empty(feature.shape)
+    kernels.nearest_feature(feature, ni, nj, d2)
+    dist, (ri, rj) = ndimage.distance_transform_edt(~feature, return_indices=True)
+    np.testing.assert_array_equal(ni, ri)
+    np.testing.assert_array_equal(nj, rj)
+    np.testing.assert_allclose(np.sqrt(d2), dist, rtol=1e-15)
+    values = rng.uniform(0, 5, feature.shape)
+    I, J = np.indices(feature.shape)
+    ref = values[ri, rj] + 0.1 * np.hypot(ri - I, rj - J)
+    np.testing.assert_allclose(nearest_fill(feature, values, 0.1), ref, rtol=1e-14)
+    kernels.nearest_feature(np.zeros((5, 4), bool), ni[:5, :4].copy(), nj[:5, :4].copy(), d2[:5, :4].copy())
+    a, b, c = np.empty((5, 4), np.int64), np.empty((5, 4), np.int64), np.empty((5, 4))
+    kernels.nearest_feature(np.zeros((5, 4), bool), a, b, c)
+    assert (a == -1).all() and (b == -1).all() and np.isinf(c).all()

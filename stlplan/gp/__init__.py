@@ -57,7 +57,8 @@ Modules
   normalization, Cholesky with jitter.
 """
 
-from .acquisition import best_feasible, constrained_ei, expected_improvement, normal_pdf, probability_of_feasibility
+from .acquisition import (best_feasible, constrained_ei, expected_improvement, models_cei, models_pof, normal_pdf,
+                          probability_of_feasibility)
 from .batch import fit_many
 from .blas import single_threaded_blas
 from .hyperparameters import default_bounds
@@ -76,4 +77,6 @@ __all__ = [
     "best_feasible",
     "normal_pdf",
     "single_threaded_blas",
+    "models_cei",
+    "models_pof",
 ]

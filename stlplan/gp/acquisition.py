@@ -1,18 +1,30 @@
 """Acquisition functions of constrained Bayesian optimization: expected improvement, probability of
-feasibility, constrained EI and its incumbent, the standard normal density."""
+feasibility, constrained EI and its incumbent, the standard normal density.
+
+cBOT computes CEI with the compiled kernel :func:`stlplan.kernels.acquisition.constrained_ei` (the
+same formulas, one loop, no scipy import); these numpy forms are its reference."""
+
 
 from __future__ import annotations
 
 import math
 
 import numpy as np
-from scipy.special import ndtr
 
+from .. import kernels
 from ..errors import ParameterError
 
-__all__ = ["normal_pdf", "expected_improvement", "probability_of_feasibility", "best_feasible", "constrained_ei"]
+__all__ = ["normal_pdf", "expected_improvement", "probability_of_feasibility", "best_feasible", "constrained_ei",
+           "models_cei", "models_pof"]
 
 _INV_SQRT_2PI = 1.0 / math.sqrt(2.0 * math.pi)
+
+
+def ndtr(x):
+    """The standard normal distribution function (``scipy.special.ndtr``, imported on first use)."""
+    from scipy.special import ndtr as _ndtr
+
+    return _ndtr(x)
 
 
 def normal_pdf(z):
@@ -169,3 +181,16 @@ def constrained_ei(mu, sigma, mu_c, sigma_c, best, *, tiny=1e-12):
     if ei.shape != pof.shape:
         raise ParameterError(f"mu, sigma: the objective has shape {ei.shape} but mu_c, sigma_c give {pof.shape}")
     return ei * pof
+
+
+def models_cei(mu, sd, best, *, tiny=1e-12) -> np.ndarray:
+    """:func:`constrained_ei` of candidates whose models are columns: ``mu``, ``sd`` (m, 1 + K), column 0 the
+    objective, the others the constraints; compiled (:func:`stlplan.kernels.acquisition.constrained_ei`)."""
+    return kernels.constrained_ei(np.ascontiguousarray(mu, dtype=float), np.ascontiguousarray(sd, dtype=float),
+                                  best is not None, 0.0 if best is None else float(best), float(tiny))
+
+
+def models_pof(mu, sd, *, tiny=1e-12) -> np.ndarray:
+    """:func:`probability_of_feasibility` of the constraint columns 1.. of ``mu``, ``sd`` (m, 1 + K); compiled."""
+    return kernels.feasibility(np.ascontiguousarray(mu, dtype=float), np.ascontiguousarray(sd, dtype=float), 1,
+                               float(tiny))

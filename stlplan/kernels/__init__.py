@@ -3,14 +3,16 @@
 Each kernel is numba-compatible Python with one explicit signature, declared
 in one of this package's modules:
 
-==============  ===============================================================
-``clearance``   ``static_clearance``, ``grid_clearance`` (rollout checks)
-``rollout``     ``rollout`` (unicycle RK4 under velocity commands)
-``objective``   ``window_objective`` (cBOT's J of a window's samples)
-``gp``          ``fit_predict``, ``lml_grad``, ``optimize_theta`` (cBOT's GPs)
-``dijkstra``    ``grid_dijkstra`` (cost-to-go fields)
-``lead``        ``lead_sweep``, ``lead_shortest_walk``, ``lead_walk_back``
-==============  ===============================================================
+================  ===============================================================
+``clearance``     ``static_clearance``, ``grid_clearance`` (rollout checks)
+``rollout``       ``rollout`` (unicycle RK4 under velocity commands)
+``objective``     ``window_objective`` (cBOT's J of a window's samples)
+``gp``            ``fit_predict``, ``lml_grad``, ``optimize_theta`` (cBOT's GPs)
+``acquisition``   ``constrained_ei``, ``feasibility`` (cBOT's CEI)
+``dijkstra``      ``grid_dijkstra``, ``nearest_feature`` (cost-to-go fields)
+``graph``         ``graph_dijkstra`` (the visibility graph's shortest path)
+``lead``          ``lead_sweep``, ``lead_shortest_walk``, ``lead_walk_back``
+================  ===============================================================
 
 ``pip install`` compiles them ahead of time (numba's ``pycc``,
 :mod:`stlplan.kernels.build`) into the extension module
@@ -50,7 +52,7 @@ __all__ = ["KERNELS", "MODULES", "backend", "load", "source_hash", "pack", "unpa
            "BOX_BOX", "DISC_DISC", "BOX_DISC"]
 
 #: kernel modules, in the order their sources are hashed
-MODULES = ("clearance", "rollout", "objective", "gp", "dijkstra", "lead")
+MODULES = ("clearance", "rollout", "objective", "gp", "dijkstra", "lead", "acquisition", "graph")
 
 #: every kernel and the module that declares it
 KERNELS = {
@@ -58,8 +60,10 @@ KERNELS = {
     "rollout": "rollout",
     "window_objective": "objective",
     "fit_predict": "gp", "lml_grad": "gp", "optimize_theta": "gp",
-    "grid_dijkstra": "dijkstra",
+    "grid_dijkstra": "dijkstra", "nearest_feature": "dijkstra",
     "lead_sweep": "lead", "lead_shortest_walk": "lead", "lead_walk_back": "lead",
+    "constrained_ei": "acquisition", "feasibility": "acquisition",
+    "graph_dijkstra": "graph",
 }
 
 _HERE = Path(__file__).resolve().parent

@@ -91,3 +91,75 @@ def grid_dijkstra(free, h, si, sj, d0):  # pragma: no cover - compiled
                 dist[a, b] = nd
                 n = _push(hd, hc, n, nd, a * ny + b)
     return dist
+
+
+@kernel("void(b1[:, ::1], i8[:, ::1], i8[:, ::1], f8[:, ::1])")
+def nearest_feature(feature, ni, nj, d2):  # pragma: no cover - compiled
+    """For every cell of the grid, the nearest ``feature`` cell (Euclidean, in cells): its indices into
+    ``ni``, ``nj`` and the squared distance into ``d2`` (nx, ny); -1 and inf where there is no feature.
+
+    Felzenszwalb and Huttenlocher's two passes: the nearest feature down each column (i), then the lower
+    envelope of the parabolas ``(j - j')^2 + g(i, j')^2`` along each row (j); among equally near features
+    the one ``scipy.ndimage.distance_transform_edt(~feature, return_indices=True)`` returns, which is the
+    reference (the tests compare indices and distances)."""
+    nx, ny = feature.shape
+    BIG = np.inf
+    g = np.empty((nx, ny))  # squared distance to the nearest feature in the column
+    gi = np.empty((nx, ny), np.int64)
+    for j in range(ny):
+        last = -1
+        for i in range(nx):
+            if feature[i, j]:
+                last = i
+            if last >= 0:
+                g[i, j] = float(i - last) ** 2
+                gi[i, j] = last
+            else:
+                g[i, j] = BIG
+                gi[i, j] = -1
+        last = -1
+        for i in range(nx - 1, -1, -1):
+            if feature[i, j]:
+                last = i
+            if last >= 0:
+                dd = float(last - i) ** 2
+                if dd < g[i, j]:
+                    g[i, j] = dd
+                    gi[i, j] = last
+    v = np.empty(ny, np.int64)  # the envelope's parabolas (columns)
+    z = np.empty(ny + 1)  # their boundaries
+    for i in range(nx):
+        k = -1
+        for q in range(ny):
+            if g[i, q] == BIG:
+                continue
+            fq = g[i, q] + q * q
+            while k >= 0:
+                p = v[k]
+                s = (fq - (g[i, p] + p * p)) / (2.0 * (q - p))
+                if s <= z[k]:
+                    k -= 1
+                else:
+                    break
+            k += 1
+            v[k] = q
+            if k == 0:
+                z[k] = -BIG
+            else:
+                p = v[k - 1]
+                z[k] = (fq - (g[i, p] + p * p)) / (2.0 * (q - p))
+            z[k + 1] = BIG
+        if k < 0:
+            for j in range(ny):
+                d2[i, j] = BIG
+                ni[i, j] = -1
+                nj[i, j] = -1
+            continue
+        m = 0
+        for j in range(ny):
+            while z[m + 1] < j:
+                m += 1
+            p = v[m]
+            d2[i, j] = float(j - p) ** 2 + g[i, p]
+            ni[i, j] = gi[i, p]
+            nj[i, j] = p

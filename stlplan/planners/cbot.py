@@ -77,10 +77,6 @@ class CBOTPlanner(LowLevelPlanner):
     kernels = ("static_clearance", "grid_clearance", "rollout", "window_objective", "fit_predict", "lml_grad",
                "optimize_theta", "grid_dijkstra", "lead_sweep", "lead_shortest_walk", "lead_walk_back")
 
-    def startup_imports(self, scenario: Scenario | None = None) -> tuple[str, ...]:
-        # the cost-to-go fields fill cells no path reaches with scipy.ndimage (maps with obstacles only)
-        return ("scipy.ndimage",) if scenario is None or scenario.obstacles else ()
-
     # ---------------------------------------------------------------- what a team may ask
     def _unless_set(self, values: dict) -> "CBOTPlanner":
         change = {k: v for k, v in values.items() if k not in self.explicit}

@@ -42,7 +42,7 @@ import numpy as np
 from ..constraints import ConstraintSet
 from ..dynamics import rollout_commands
 from ..geometry import pair_clearance
-from ..gp import best_feasible, constrained_ei, fit_many, probability_of_feasibility, single_threaded_blas
+from ..gp import best_feasible, fit_many, models_cei, models_pof, single_threaded_blas
 from ..model import Scenario
 from ..result import Status
 from .plans import Deadline, GroupPlan, LowLevelPlan, derive_seed
@@ -188,11 +188,11 @@ def _search(sc, members, robots, pbs, P, rng, seed, deadline, max_nodes):
             if th is None:
                 th = np.tile(np.log(np.r_[np.full(d, P.gp.lengthscale), 1.0, P.gp.noise_var]), (Y.shape[1], 1))
             mu, sd, theta[d] = fit_many(Zf, Y, Zall, th, optimize=opt, max_iter=P.gp.hyper_iters)
-            acq = constrained_ei(mu[:, 0], sd[:, 0], mu[:, 1:], sd[:, 1:], best_feasible(J, C))
+            acq = models_cei(mu, sd, best_feasible(J, C))
             pick = int(np.argmax(acq))
             explore = rng.random() < (P.search.revisit_explore_prob if T_child[cur] else P.search.explore_prob)
             if explore:
-                pof = probability_of_feasibility(mu[:, 1:], sd[:, 1:])
+                pof = models_pof(mu, sd)
                 okc = np.flatnonzero(pof > 0.5)
                 if len(okc):
                     pick = int(rng.choice(okc))

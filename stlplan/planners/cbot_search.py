@@ -20,7 +20,7 @@ from .. import kernels
 from ..constraints import ConstraintSet
 from ..costtogo import CostToGo
 from ..dynamics import rollout_commands, steer_to
-from ..gp import best_feasible, constrained_ei, fit_many, probability_of_feasibility
+from ..gp import best_feasible, fit_many, models_cei, models_pof
 from ..guide import SpaceTimeLead
 from ..model import Robot, Scenario
 from ..qmc import scrambled_sobol
@@ -381,7 +381,7 @@ class TreeSearch:
             theta[:Y.shape[1]] = list(th)
             stats["gp_fits"] += 1 if G.shared_kernel else Y.shape[1]
             best = best_feasible(J, C)
-            acq = constrained_ei(mu[:, 0], sd[:, 0], mu[:, 1:], sd[:, 1:], best)
+            acq = models_cei(mu, sd, best)
             pick = int(np.argmax(acq))
             # 3. roll out the chosen control; keep it when it is truly feasible and no worse than the
             #    incumbent (the best feasible sample), otherwise take the incumbent: the GP proposes,
@@ -389,7 +389,7 @@ class TreeSearch:
             #    more: the greedy choice from it already led into a dead end once
             explore = rng.random() < (P.search.revisit_explore_prob if tree.children[cur] else P.search.explore_prob)
             if explore:
-                pof = probability_of_feasibility(mu[:, 1:], sd[:, 1:])
+                pof = models_pof(mu, sd)
                 okc = np.flatnonzero(pof > 0.5)
                 pick = int(rng.choice(okc)) if len(okc) else int(np.argmax(acq))
             if pick < len(Z):

@@ -60,10 +60,10 @@ def check_team_params(P) -> None:
 
 
 def low_level_imports(name: str, params: dict, scenario: Scenario | None) -> tuple[str, ...]:
-    """The start-up imports of the team planner over ``name`` planning ``scenario``: its low level's, the
-    conflict monitor and the sparse graphs of the lower bounds (priority orders, the shortening pass)."""
+    """The start-up imports of the team planner over ``name`` planning ``scenario``: its low level's and the
+    conflict monitor's."""
     low = make_planner(name, **params)
-    return low.startup_imports(scenario) + ("stlplan.stl.monitor", "scipy.sparse.csgraph")
+    return low.startup_imports(scenario) + ("stlplan.stl.monitor",)
 
 
 # --------------------------------------------------------------------------- constraints from plans
