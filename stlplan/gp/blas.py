@@ -40,13 +40,19 @@ def single_threaded_blas(*, rescan=False):
     rescan : bool, default False
         Rescan the loaded libraries (the scan's cost again) before limiting.
     """
+    limiter = blas_controller(rescan=rescan).limit(limits=1, user_api="blas")
+    try:
+        yield
+    finally:
+        limiter.restore_original_limits()
+
+
+def blas_controller(*, rescan: bool = False):
+    """The process's threadpoolctl controller (its scan of the loaded libraries made on first use, or again
+    with ``rescan``); a planner's start-up makes it before the clock starts."""
     global _BLAS_CONTROLLER
     if _BLAS_CONTROLLER is None or rescan:
         from threadpoolctl import ThreadpoolController
 
         _BLAS_CONTROLLER = ThreadpoolController()
-    limiter = _BLAS_CONTROLLER.limit(limits=1, user_api="blas")
-    try:
-        yield
-    finally:
-        limiter.restore_original_limits()
+    return _BLAS_CONTROLLER

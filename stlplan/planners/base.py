@@ -78,7 +78,9 @@ class Planner:
 
     # ---------------------------------------------------------------- start-up
     def startup_imports(self, scenario: Scenario | None = None) -> tuple[str, ...]:
-        """Modules planning ``scenario`` imports on first use (imported by :meth:`startup`)."""
+        """Modules planning ``scenario`` imports on first use, imported by :meth:`startup`; an entry
+        ``"module:function"`` also calls the module's ``function()`` (a one-time set-up that does not
+        depend on the scenario)."""
         return ()
 
     def startup(self, scenario: Scenario | None = None) -> float:
@@ -90,8 +92,11 @@ class Planner:
             from .. import kernels
 
             kernels.load(self.kernels)
-        for mod in self.startup_imports(scenario):
-            importlib.import_module(mod)
+        for entry in ("stlplan.mission",) + tuple(self.startup_imports(scenario)):  # mission: the result's metrics
+            mod, _, fn = entry.partition(":")
+            module = importlib.import_module(mod)
+            if fn:
+                getattr(module, fn)()
         return time.perf_counter() - t0
 
     # ---------------------------------------------------------------- solving

@@ -75,7 +75,11 @@ class CBOTPlanner(LowLevelPlanner):
 
     Params = CBOTParams
     kernels = ("static_clearance", "grid_clearance", "rollout", "window_objective", "fit_predict", "lml_grad",
-               "optimize_theta", "grid_dijkstra", "lead_sweep", "lead_shortest_walk", "lead_walk_back")
+               "optimize_theta", "grid_dijkstra", "lead_sweep", "lead_shortest_walk", "lead_walk_back",
+               "constrained_ei", "feasibility", "graph_dijkstra", "nearest_feature")
+
+    def startup_imports(self, scenario=None) -> tuple[str, ...]:
+        return ("stlplan.gp.blas:blas_controller",)  # threadpoolctl's scan of the BLAS libraries
 
     # ---------------------------------------------------------------- what a team may ask
     def _unless_set(self, values: dict) -> "CBOTPlanner":

@@ -135,10 +135,9 @@ from .base import Planner
 from .plans import Deadline, LowLevelPlan, derive_seed
 from .groups import plan_group
 from .ordering import priority_order
-from .registry import preset_class
 from .kcbs_params import KCBSParams
 from .shorten import shorten_if_large, shortening_planner
-from .team import Team, low_level_imports, team_low_level, trajectory_constraint
+from .team import Team, low_level_imports, team_kernels, team_low_level, trajectory_constraint
 
 __all__ = ["KCBSParams", "KCBSPlanner", "conflict_constraint"]
 
@@ -206,7 +205,7 @@ class KCBSPlanner(Planner):
 
     @property
     def kernels(self) -> tuple[str, ...]:
-        return preset_class(self.params.low_level).kernels
+        return team_kernels(self.params.low_level)
 
     def startup_imports(self, scenario=None) -> tuple[str, ...]:
         return low_level_imports(self.params.low_level, self.params.low_level_params, scenario)

@@ -29,6 +29,9 @@ def _ompl_seed(seed: int) -> int:
 class OMPLRRT(RRTBase):
     """Kinodynamic control-space RRT (one robot, OMPL's ompl.control.RRT)."""
 
+    def startup_imports(self, scenario=None) -> tuple[str, ...]:
+        return ("ompl.base", "ompl.control", "ompl.util")
+
     def _search(self, pb: RRTQuery, S0: np.ndarray, seed: int, deadline: Deadline) -> LowLevelPlan:
         from ompl import base as ob
         from ompl import control as oc

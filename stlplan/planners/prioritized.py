@@ -73,10 +73,9 @@ from ..result import Result, Status
 from .base import Planner
 from .plans import Deadline, LowLevelPlan, derive_seed
 from .ordering import priority_order
-from .registry import preset_class
 from .shorten import ShortenParams, shorten_if_large, shortening_planner
 from .team import Team, check_team_params, low_level_imports, rule_constraints, start_guard_constraint, \
-    team_low_level, trajectory_constraint
+    team_kernels, team_low_level, trajectory_constraint
 
 __all__ = ["PPParams", "PrioritizedPlanner", "plan_in_order", "still_valid"]
 
@@ -223,7 +222,7 @@ class PrioritizedPlanner(Planner):
 
     @property
     def kernels(self) -> tuple[str, ...]:
-        return preset_class(self.params.low_level).kernels
+        return team_kernels(self.params.low_level)
 
     def startup_imports(self, scenario=None) -> tuple[str, ...]:
         return low_level_imports(self.params.low_level, self.params.low_level_params, scenario)

@@ -22,7 +22,7 @@ from ..model import Scenario
 from ..result import Result, Status, Trajectory
 from .base import LowLevelPlanner
 from .plans import Deadline, LowLevelPlan
-from .registry import make_planner
+from .registry import make_planner, preset_class
 from .spec import spec_constraints
 from .visits import meets_reach, plan_with_visits
 
@@ -57,6 +57,16 @@ def check_team_params(P) -> None:
             raise ParameterError(f"{what}: {str(e).removeprefix(P.low_level + ': ')}") from None
         if not isinstance(low, LowLevelPlanner):
             raise ParameterError(f"low_level: {P.low_level!r} is not a single-robot planner")
+
+
+#: kernels of the team's own pieces: the priority order's cost-to-go fields (grid Dijkstra, nearest-feature
+#: fill) and the shortening pass's lower bounds (visibility-graph Dijkstra)
+TEAM_KERNELS = ("grid_dijkstra", "nearest_feature", "graph_dijkstra")
+
+
+def team_kernels(name: str) -> tuple[str, ...]:
+    """The kernels of a team planner over the low level ``name``: the low level's and :data:`TEAM_KERNELS`."""
+    return tuple(dict.fromkeys(preset_class(name).kernels + TEAM_KERNELS))
 
 
 def low_level_imports(name: str, params: dict, scenario: Scenario | None) -> tuple[str, ...]:
