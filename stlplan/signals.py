@@ -1,22 +1,9 @@
 """The built-in STL signals over a scenario's robots: their names, arguments and the checks of a spec.
 
-A :class:`TraceContext` resamples every robot of a plan on one uniform grid
-``t_k = k * dt`` (``dt`` = the scenario's time step unless given) from 0 to
-the last sample of any robot, and turns :class:`~stlplan.stl.formula.Signal`
-references into arrays of shape ``(n,)`` for
-:func:`stlplan.stl.robustness.robustness`:
-
->>> from stlplan.stl import parse, robustness_at_zero
->>> ctx = TraceContext(scenario, result.trajectories)          # doctest: +SKIP
->>> f = parse("G[0,30](dist_inf(r0, r1) > 0.5)")               # doctest: +SKIP
->>> robustness_at_zero(f, ctx.resolve, ctx.n, ctx.dt)          # doctest: +SKIP
-
-Positions between samples are linear interpolations (the result format's
-convention); before its first sample a robot is at its first sample (a
-trajectory starts at t = 0, so this never happens) and after its last sample
-it holds it.  Distances follow :mod:`stlplan.geometry`: a ``box`` robot's
-footprint clearance is measured in the inf-norm, a ``disc`` robot's in the
-Euclidean norm.
+The signals are evaluated over a plan's trajectories by
+:class:`stlplan.trace.TraceContext` (resampling, interpolation and the norms
+of each distance are described there); this module holds what a scenario's
+``spec`` is checked against when it loads, without any planning type.
 
 Built-in signals (robot arguments are robot names, the others numbers):
 

@@ -24,6 +24,27 @@ def _push(hd, hc, n, d, c):  # pragma: no cover - compiled
     return n + 1
 
 
+@helper
+def _pop(hd, hc, n):  # pragma: no cover - compiled
+    """Remove the smallest entry (hd[0], hc[0]: read it first) of the heap of n entries; returns n - 1."""
+    n -= 1
+    hd[0] = hd[n]
+    hc[0] = hc[n]
+    q = 0
+    while True:
+        a = 2 * q + 1
+        if a >= n:
+            break
+        if a + 1 < n and hd[a + 1] < hd[a]:
+            a += 1
+        if hd[q] <= hd[a]:
+            break
+        hd[a], hd[q] = hd[q], hd[a]
+        hc[a], hc[q] = hc[q], hc[a]
+        q = a
+    return n
+
+
 @kernel("f8[:, ::1](b1[:, ::1], f8, i8[::1], i8[::1], f8[::1])")
 def grid_dijkstra(free, h, si, sj, d0):  # pragma: no cover - compiled
     """Path lengths over the grid ``free`` (nx, ny) from the cells (si, sj) at distances d0: moves
@@ -49,21 +70,7 @@ def grid_dijkstra(free, h, si, sj, d0):  # pragma: no cover - compiled
     while n > 0:
         d = hd[0]
         c = hc[0]
-        n -= 1
-        hd[0] = hd[n]
-        hc[0] = hc[n]
-        q = 0
-        while True:
-            a = 2 * q + 1
-            if a >= n:
-                break
-            if a + 1 < n and hd[a + 1] < hd[a]:
-                a += 1
-            if hd[q] <= hd[a]:
-                break
-            hd[a], hd[q] = hd[q], hd[a]
-            hc[a], hc[q] = hc[q], hc[a]
-            q = a
+        n = _pop(hd, hc, n)
         i = c // ny
         j = c - i * ny
         if d > dist[i, j]:

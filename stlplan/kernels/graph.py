@@ -7,7 +7,7 @@ scipy's ``scipy.sparse.csgraph.dijkstra`` is the reference the tests compare wit
 import numpy as np
 
 from stlplan.kernels._define import kernel
-from stlplan.kernels.dijkstra import _push
+from stlplan.kernels.dijkstra import _pop, _push
 
 
 @kernel("f8(i8[::1], i8[::1], f8[::1], i8, i8)")
@@ -27,21 +27,7 @@ def graph_dijkstra(indptr, indices, weights, source, target):  # pragma: no cove
     while h > 0:
         d = hd[0]
         u = hc[0]
-        h -= 1
-        hd[0] = hd[h]
-        hc[0] = hc[h]
-        q = 0
-        while True:
-            a = 2 * q + 1
-            if a >= h:
-                break
-            if a + 1 < h and hd[a + 1] < hd[a]:
-                a += 1
-            if hd[q] <= hd[a]:
-                break
-            hd[a], hd[q] = hd[q], hd[a]
-            hc[a], hc[q] = hc[q], hc[a]
-            q = a
+        h = _pop(hd, hc, h)
         if done[u]:
             continue
         done[u] = True
