@@ -31,10 +31,10 @@ import math
 import numpy as np
 
 from . import kernels
-from .geometry import World
+from .geometry import free_cells
 from .model import Robot, Scenario
 
-__all__ = ["CostToGo"]
+__all__ = ["CostToGo", "free_mask"]
 
 _MOVES = [(1, 0), (0, 1), (1, 1), (1, -1), (1, 2), (2, 1), (1, -2), (2, -1)]  # half of the 16; graph undirected
 _CACHE: dict = {}
@@ -43,28 +43,19 @@ _CACHE: dict = {}
 _FREE_CACHE: dict = {}
 
 
-def _free_mask(scenario: Scenario, shape: str, size: float, margin: float, h: float, gx, gy) -> np.ndarray:
-    """Grid cells where the footprint clears the static obstacles (cached per scenario, footprint and grid:
-    the cost-to-go grid has its nodes on the bounds, the lead's grid its cell centres)."""
+def free_mask(scenario: Scenario, shape: str, size: float, margin: float, h: float, gx, gy) -> np.ndarray:
+    """:func:`stlplan.geometry.free_cells` at clearance ``epsilon + margin``, cached per scenario, footprint
+    and grid (the cost-to-go grid has its nodes on the bounds, the lead's grid its cell centres)."""
     key = (id(scenario), shape, size, margin, h, float(gx[0]), float(gy[0]), len(gx), len(gy))
     hit = _FREE_CACHE.get(key)
     if hit is not None and hit[0] is scenario:
         return hit[1]
-    world = World(scenario)
-    need = scenario.epsilon + margin
-    nx, ny = len(gx), len(gy)
-    # evaluate the clearance tile by tile so that each tile only meets its nearby obstacles
-    free = np.empty((nx, ny), bool)
-    T = 24
-    for a in range(0, nx, T):
-        for b in range(0, ny, T):
-            Pt = np.stack(np.meshgrid(gx[a:a + T], gy[b:b + T], indexing="ij"), axis=-1)
-            c = world.clearance(Pt.reshape(-1, 2), shape, size, cap=need + h)
-            free[a:a + T, b:b + T] = (c > need).reshape(Pt.shape[:2])
+    free = free_cells(scenario, gx, gy, shape, size, scenario.epsilon + margin)
     if len(_FREE_CACHE) > 64:
         _FREE_CACHE.clear()
     _FREE_CACHE[key] = (scenario, free)
     return free
+
 
 def _move_ok(free, dx, dy):
     """Which source cells (the slice of ``free`` that has a target) may take move (dx, dy): both ends free,
@@ -160,7 +151,7 @@ class CostToGo:
         self.h, self.x0, self.y0, self.nx, self.ny = h, xmin, ymin, nx, ny
         gx = xmin + h * np.arange(nx)
         gy = ymin + h * np.arange(ny)
-        free = _free_mask(scenario, shape, size, margin, h, gx, gy)
+        free = free_mask(scenario, shape, size, margin, h, gx, gy)
         goal = np.asarray(goal, float)
         # the grid's distances from a virtual source linked to the free cells around the goal (exact
         # distances to it)

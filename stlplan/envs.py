@@ -45,6 +45,7 @@ from typing import Callable
 import numpy as np
 
 from .errors import ParameterError, ScenarioError
+from .geometry import free_cells
 from .scenario import (
     BoxObstacle,
     CircleObstacle,
@@ -303,62 +304,25 @@ _LAYOUTS = {"empty": _layout_empty, "cross-hall": _layout_cross_hall, "forest": 
 # --------------------------------------------------------------------------- free-space grid
 def free_grid(scenario: Scenario, shape: str = "box", size: float = 0.2, h: float = 0.1,
               threshold: float | None = None):
-    """Boolean grid of footprint positions clear of obstacles and bounds.
+    """Boolean grid of footprint positions clear of obstacles and bounds (:func:`stlplan.geometry.free_cells`
+    on cell centres).
 
     Cell ``[i, j]`` is centred at ``(x0 + (i + 0.5) h, y0 + (j + 0.5) h)``
     and is free when the footprint there has clearance above ``threshold``
-    (default ``scenario.epsilon``). Obstacles are rasterized one at a time
-    over their own window only, so the cost grows with the map's clutter,
-    not with (cells x obstacles).
+    (default ``scenario.epsilon``).
 
     Returns
     -------
     free : (nx, ny) bool array
     origin : (2,) array, the lower-left corner ``(x0, y0)``
     """
-    from .geometry import box_signed_dist, circle_signed_dist, segments_signed_dist
-
     thr = scenario.epsilon if threshold is None else threshold
     bx0, by0, bx1, by1 = map(float, scenario.bounds)
     nx = max(1, int(math.ceil((bx1 - bx0) / h - 1e-9)))
     ny = max(1, int(math.ceil((by1 - by0) / h - 1e-9)))
     xs = bx0 + (np.arange(nx) + 0.5) * h
     ys = by0 + (np.arange(ny) + 0.5) * h
-    bx = np.minimum(xs - bx0, bx1 - xs) - size
-    by = np.minimum(ys - by0, by1 - ys) - size
-    free = (np.minimum(bx[:, None], by[None, :]) > thr)
-    norm = "inf" if shape == "box" else "2"
-    reach = size + thr + h
-    for ob in scenario.obstacles:
-        if isinstance(ob, BoxObstacle):
-            lo, hi = ob.lo, ob.hi
-        elif isinstance(ob, CircleObstacle):
-            lo = np.asarray(ob.center) - ob.radius
-            hi = np.asarray(ob.center) + ob.radius
-        else:
-            v = ob.vertices()
-            lo, hi = v.min(axis=0), v.max(axis=0)
-        i0 = max(0, int(math.floor((lo[0] - reach - bx0) / h)))
-        i1 = min(nx, int(math.ceil((hi[0] + reach - bx0) / h)) + 1)
-        j0 = max(0, int(math.floor((lo[1] - reach - by0) / h)))
-        j1 = min(ny, int(math.ceil((hi[1] + reach - by0) / h)) + 1)
-        if i0 >= i1 or j0 >= j1:
-            continue
-        X, Y = np.meshgrid(xs[i0:i1], ys[j0:j1], indexing="ij")
-        P = np.stack([X.ravel(), Y.ravel()], axis=1)
-        if isinstance(ob, BoxObstacle):
-            d = box_signed_dist(P, lo[None], hi[None], norm)[:, 0]
-        elif isinstance(ob, CircleObstacle):
-            d = circle_signed_dist(P, np.asarray(ob.center, float)[None], np.array([ob.radius]), norm)[:, 0]
-        else:
-            import shapely
-
-            v = ob.vertices()
-            d = segments_signed_dist(P, v, np.roll(v, -1, axis=0), norm).min(axis=1)
-            d = np.where(shapely.contains_xy(shapely.Polygon(v), P[:, 0], P[:, 1]), -d, d)
-        blocked = (d - size <= thr).reshape(X.shape)
-        free[i0:i1, j0:j1] &= ~blocked
-    return free, np.array([bx0, by0])
+    return free_cells(scenario, xs, ys, shape, size, thr), np.array([bx0, by0])
 
 
 def _labels(free: np.ndarray) -> np.ndarray:

@@ -23,6 +23,7 @@ from .model import BoxObstacle, CircleObstacle, PolygonObstacle, Scenario
 
 __all__ = [
     "World",
+    "free_cells",
     "pair_clearance",
     "path_speed",
     "segment_speeds",
@@ -289,6 +290,58 @@ class World:
         if t is not None and self.dynamic:
             c = np.minimum(c, self.dynamic_clearance(P, t, shape, size, step))
         return c if cap is None else np.minimum(c, cap)
+
+
+# --------------------------------------------------------------------------- occupancy grids
+def free_cells(scenario: Scenario, gx, gy, shape: str, size: float, threshold: float) -> np.ndarray:
+    """The occupancy grid of a footprint: ``free[i, j]`` when the footprint at ``(gx[i], gy[j])`` clears
+    the bounds and every static obstacle by more than ``threshold`` (the clearance of :class:`World`).
+
+    ``gx``, ``gy`` are increasing coordinates (cell centres or grid nodes). Each obstacle is rasterized over
+    its own window only (the cells within ``size + threshold`` of its bounding box), so the cost grows with
+    the map's clutter, not with cells x obstacles. The one occupancy grid of the package: the environments'
+    connectivity checks, the cost-to-go fields and the space-time leads use it.
+
+    Returns
+    -------
+    (len(gx), len(gy)) bool array
+    """
+    gx = np.asarray(gx, float)
+    gy = np.asarray(gy, float)
+    thr = float(threshold)
+    bx0, by0, bx1, by1 = map(float, scenario.bounds)
+    bx = np.minimum(gx - bx0, bx1 - gx) - size
+    by = np.minimum(gy - by0, by1 - gy) - size
+    free = np.minimum(bx[:, None], by[None, :]) > thr
+    norm = "inf" if shape == "box" else "2"
+    reach = size + abs(thr) + 1e-9 * (1.0 + abs(size) + abs(thr))
+    for ob in scenario.obstacles:
+        if isinstance(ob, BoxObstacle):
+            lo, hi = np.asarray(ob.lo, float), np.asarray(ob.hi, float)
+        elif isinstance(ob, CircleObstacle):
+            lo = np.asarray(ob.center, float) - ob.radius
+            hi = np.asarray(ob.center, float) + ob.radius
+        else:
+            v = ob.vertices()
+            lo, hi = v.min(axis=0), v.max(axis=0)
+        i0, i1 = np.searchsorted(gx, lo[0] - reach, side="left"), np.searchsorted(gx, hi[0] + reach, side="right")
+        j0, j1 = np.searchsorted(gy, lo[1] - reach, side="left"), np.searchsorted(gy, hi[1] + reach, side="right")
+        if i0 >= i1 or j0 >= j1:
+            continue
+        X, Y = np.meshgrid(gx[i0:i1], gy[j0:j1], indexing="ij")
+        P = np.stack([X.ravel(), Y.ravel()], axis=1)
+        if isinstance(ob, BoxObstacle):
+            d = box_signed_dist(P, lo[None], hi[None], norm)[:, 0]
+        elif isinstance(ob, CircleObstacle):
+            d = circle_signed_dist(P, np.asarray(ob.center, float)[None], np.array([ob.radius]), norm)[:, 0]
+        else:
+            import shapely
+
+            v = ob.vertices()
+            d = segments_signed_dist(P, v, np.roll(v, -1, axis=0), norm).min(axis=1)
+            d = np.where(shapely.contains_xy(shapely.Polygon(v), P[:, 0], P[:, 1]), -d, d)
+        free[i0:i1, j0:j1] &= ~(d - size <= thr).reshape(X.shape)
+    return free
 
 
 # --------------------------------------------------------------------------- shapely helpers

@@ -62,7 +62,7 @@ import numpy as np
 
 from . import kernels
 from .constraints import ConstraintSet
-from .costtogo import CostToGo, _free_mask
+from .costtogo import CostToGo, free_mask
 from .errors import ParameterError
 from .model import Robot, Scenario
 
@@ -228,7 +228,7 @@ class _LayerGrid:
         ny = max(1, int(math.ceil((ymax - ymin) / h)))
         self.gx = xmin + h * (np.arange(nx) + 0.5)
         self.gy = ymin + h * (np.arange(ny) + 0.5)
-        self.free = _free_mask(scenario, robot.shape, robot.size, margin, h, self.gx, self.gy) \
+        self.free = free_mask(scenario, robot.shape, robot.size, margin, h, self.gx, self.gy) \
             if scenario.obstacles else _bounds_free(self.gx, self.gy, (xmin, ymin, xmax, ymax),
                                                     robot.size + scenario.epsilon + margin)
         X, Y = np.meshgrid(self.gx, self.gy, indexing="ij")

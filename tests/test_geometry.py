@@ -21,6 +21,7 @@ from stlplan.geometry import (
     box_signed_dist,
     circle_signed_dist,
     footprint_polygon,
+    free_cells,
     obstacle_polygon,
     pair_clearance,
     segments_signed_dist,
@@ -424,3 +425,28 @@ def test_world_clearance_compiled_equals_numpy_reference(shape, kinds, cap):
         ref = np.minimum(ref, cap)
     assert np.allclose(got, ref, rtol=0, atol=1e-12)
     assert (got < 0).any() and (got > 0).any()
+
+
+# --------------------------------------------------------------------------- the occupancy grid
+@pytest.mark.parametrize("shape", ["box", "disc"])
+@pytest.mark.parametrize("seed", range(4))
+def test_free_cells_is_the_worlds_clearance_above_the_threshold(shape, seed):
+    """Every cell of the windowed rasterization equals World.clearance > threshold at its point (boxes,
+    discs, polygons, the bounds; cell centres and grid nodes, thresholds 0 and above)."""
+    rng = np.random.default_rng(seed)
+    obs = []
+    for _ in range(6):
+        c = rng.uniform(1, 9, 2)
+        k = rng.integers(3)
+        obs.append(BoxObstacle(tuple(c), tuple(rng.uniform(0.3, 2.0, 2))) if k == 0 else
+                   CircleObstacle(tuple(c), float(rng.uniform(0.2, 1.2))) if k == 1 else _random_polygon(rng, c))
+    sc = _scenario(obs)
+    world = World(sc)
+    for h, off, thr in ((0.1, 0.05, 0.0), (0.23, 0.0, 0.07)):
+        gx = np.arange(off, 10.0, h)
+        gy = np.arange(off, 10.0 + 1e-9, h * 0.9)
+        free = free_cells(sc, gx, gy, shape, 0.25, thr)
+        X, Y = np.meshgrid(gx, gy, indexing="ij")
+        c = world.clearance(np.column_stack([X.ravel(), Y.ravel()]), shape, 0.25).reshape(X.shape)
+        np.testing.assert_array_equal(free, c > thr)
+        assert 0.1 < free.mean() < 0.95

@@ -182,7 +182,7 @@ def test_window_objective_compiled_equals_numpy(obstacles, with_lead):
 # --------------------------------------------------------------------------- grid Dijkstra (cost-to-go fields)
 @pytest.mark.parametrize("seed", range(4))
 def test_compiled_grid_dijkstra_matches_scipy(seed):
-    from stlplan.costtogo import _free_mask, grid_distances, grid_distances_scipy
+    from stlplan.costtogo import free_mask, grid_distances, grid_distances_scipy
     from stlplan.envs import make_env
 
     rng = np.random.default_rng(seed)
@@ -196,7 +196,7 @@ def test_compiled_grid_dijkstra_matches_scipy(seed):
     sc = make_env("bugtrap", 1, seed=seed)
     r = sc.robots[0]
     g = 0.2 * np.arange(151)
-    free = _free_mask(sc, r.shape, r.size, 0.01, 0.2, g, g)
+    free = free_mask(sc, r.shape, r.size, 0.01, 0.2, g, g)
     seeds = np.argwhere(free)[:1]
     a, b = grid_distances(free, 0.2, seeds, np.zeros(1)), grid_distances_scipy(free, 0.2, seeds, np.zeros(1))
     assert np.allclose(np.nan_to_num(a, posinf=-1), np.nan_to_num(b, posinf=-1), rtol=0, atol=1e-12)

@@ -47,8 +47,8 @@ def test_startup_covers_what_the_solve_uses(name):
 def test_time_limits_exclude_compiling_the_kernels(tmp_path):
     """Just in time from an empty numba cache (no compiled module): a 2-robot solve with a 1 s limit from
     the command line is solved, its start-up (the compiles, many seconds) outside ``runtime_s``; then a
-    library ``plan`` (the RRT, from another empty cache) with a 0.5 s deadline is not cut short by compiling
-    its kernel."""
+    library ``plan`` (cBOT, from another empty cache) with a 1 s deadline is not cut short by compiling its
+    kernels."""
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba"), "STLPLAN_KERNELS": "jit"}
     env.pop("STLPLAN_REQUIRE_COMPILED", None)
     sc = tmp_path / "s.json"
@@ -63,7 +63,7 @@ def test_time_limits_exclude_compiling_the_kernels(tmp_path):
     r = json.loads(res.read_text())
     assert r["status"] == "solved", r.get("message")
     assert r["runtime_s"] < 1.0 < r["stats"]["startup_s"]
-    env["NUMBA_CACHE_DIR"] = str(tmp_path / "numba2")  # empty again: the RRT's one kernel compiles (~1.5 s)
+    env["NUMBA_CACHE_DIR"] = str(tmp_path / "numba2")  # empty again: cBOT's kernels compile (many seconds)
     code = ("import time\n"
             "from stlplan import kernels\n"
             "assert kernels.backend() == 'jit'\n"
@@ -71,9 +71,9 @@ def test_time_limits_exclude_compiling_the_kernels(tmp_path):
             "from stlplan.planners import Deadline, make_planner\n"
             "sc = make_query('empty', 0, distance=4.0)\n"
             "t = time.perf_counter()\n"
-            "plan = make_planner('rrt').plan(sc.robots[0], sc, seed=0, deadline=Deadline(0.5))\n"
+            "plan = make_planner('cbot').plan(sc.robots[0], sc, seed=0, deadline=Deadline(1.0))\n"
             "wall = time.perf_counter() - t\n"
             "assert plan, plan\n"
-            "assert wall > 0.5, wall\n")  # compiling took longer than the deadline
+            "assert wall > 1.0, wall\n")  # compiling took longer than the deadline
     lib = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
     assert lib.returncode == 0, lib.stderr[-2000:]
