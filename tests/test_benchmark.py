@@ -279,3 +279,64 @@ def test_single_integrator_source(tmp_path):
     (rec,) = read_records(tmp_path / "runs.jsonl")
     assert s.verified == 1 and rec["success"] and rec["geometric"]
     assert rec["run"]["model"] == "single_integrator"
+
+
+def test_a_source_with_its_own_seeds():
+    doc = _cfg(seeds=[0, 1], scenarios=[{"env": "empty", "sizes": [1]}, {"env": "empty", "sizes": [2], "seeds": [5]}])
+    runs = config_from_dict(doc).runs()
+    assert [(r.n, r.seed) for r in runs] == [(1, 0), (1, 1), (2, 5)]
+    with pytest.raises(ParameterError, match=r"scenarios\[0\].seeds"):
+        config_from_dict(_cfg(scenarios=[{"env": "empty", "sizes": [1], "seeds": "3-1"}]))
+
+
+def _stgcs_data():
+    from stlplan.errors import ScenarioError
+    from stlplan.importers import stgcs_data_dir
+
+    try:
+        return stgcs_data_dir()
+    except ScenarioError:
+        pytest.skip("the ST-GCS instances (shared/anchors/stgcs) are not beside this checkout")
+
+
+def test_stgcs_runs_are_reported_beside_the_published_results(tmp_path):
+    """ST-GCS runs through the sweep: the report's ``stgcs.md`` puts them beside the published
+    results, its sum of costs (arrival - start time) recomputed from the verified plan."""
+    import math
+
+    from stlplan.benchmark.stgcs_compare import stgcs_markdown, stgcs_sum_of_costs
+    from stlplan.importers import load_stgcs
+
+    data = _stgcs_data()
+    doc = _cfg(time_limit=20.0, seeds=[1], scenarios=[{"stgcs": "empty2d", "sizes": [2]}],
+               planners=[{"name": "sp-stgcs"}])
+    run_sweep(config_from_dict(doc), tmp_path, workers=1)
+    (rec,) = read_records(tmp_path / "runs.jsonl")
+    assert rec["success"]
+    published = json.loads((data / "results.json").read_text())["results"]["empty2d"]["SP+STGCS"]["2"]
+    sc = load_stgcs("empty2d", 2, 1)
+    idx = sc.meta["stgcs"]["index"]
+    soc = stgcs_sum_of_costs(rec)
+    arr = rec["result"]["metrics"]["arrival"]
+    assert math.isclose(soc, sum(arr[r.name] - r.start_time for r in sc.robots))
+    text = stgcs_markdown([rec])
+    (row,) = [line for line in text.splitlines() if line.startswith("| empty2d | 2 |")]
+    cols = [c.strip() for c in row.strip("|").split("|")]
+    assert cols[3] == "1/1" and cols[4] == ("1/1" if published["costs_per_instance"][idx] else "0/1")
+    assert float(cols[5]) == pytest.approx(soc, abs=0.005)
+    written = write_report([tmp_path / "runs.jsonl"], tmp_path / "rep")
+    assert tmp_path / "rep" / "stgcs.md" in written
+
+
+def test_records_of_the_retired_stgcs_runner_are_read(tmp_path):
+    from stlplan.benchmark.report import load_runs
+    from stlplan.benchmark.stgcs_compare import stgcs_sum_of_costs
+
+    flat = {"planner": "pbs-stgcs", "map": "simple2d", "n": 3, "seed": 4, "status": "solved", "runtime_s": 1.5,
+            "time_limit": 60.0, "verified": True, "sum_of_costs": 7.25, "index": 4}
+    (tmp_path / "old.jsonl").write_text(json.dumps(flat) + "\n" + json.dumps({**flat, "seed": 5, "verified": False,
+                                                                               "status": "timeout"}) + "\n")
+    recs = load_runs([tmp_path / "old.jsonl"])
+    assert [r["run"]["kind"] for r in recs] == ["stgcs", "stgcs"]
+    assert stgcs_sum_of_costs(recs[0]) == 7.25 and stgcs_sum_of_costs(recs[1]) is None
+    assert list(cells(recs)) == [("stgcs:simple2d", 3, "pbs-stgcs")]

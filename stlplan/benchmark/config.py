@@ -20,6 +20,7 @@ A sweep configuration is a small TOML or YAML document (or a preset name,
     [[scenarios]]
     stgcs = "simple2d"         # ... or the ST-GCS benchmark (seeds are its instance numbers 0-11)
     sizes = [1, 2, 3]
+    seeds = [0, 1]             # a source's own seeds replace the sweep's
 
     [[scenarios]]
     env = "forest"
@@ -61,7 +62,8 @@ PAPER_PLANNERS = ("stlcbot", "kcbot", "ppcbot", "stlrrt", "krrt", "pprrt", "pbs-
 @dataclass(frozen=True)
 class Source:
     """Where a run's scenario comes from: a generated environment (``env``, with ``sizes`` and
-    ``options``), scenario ``files``, or an ST-GCS benchmark map (``stgcs``, with ``sizes``)."""
+    ``options``), scenario ``files``, or an ST-GCS benchmark map (``stgcs``, with ``sizes``);
+    ``seeds``, when given, replace the sweep's seeds for this source."""
 
     kind: str  # "env" | "files" | "stgcs"
     name: str = ""
@@ -69,9 +71,12 @@ class Source:
     options: dict = field(default_factory=dict)
     files: tuple[str, ...] = ()
     model: str = ""  # "" as the scenario says, or "single_integrator" (the robots' v_max, 2-norm)
+    seeds: tuple[int, ...] = ()  # () the sweep's seeds
 
     def to_dict(self) -> dict:
         d = {"files": list(self.files)} if self.kind == "files" else {self.kind: self.name, "sizes": list(self.sizes)}
+        if self.seeds:
+            d["seeds"] = list(self.seeds)
         if self.options:
             d["options"] = dict(self.options)
         if self.model:
@@ -156,7 +161,7 @@ class SweepConfig:
             label = s.name if s.kind == "env" else f"stgcs:{s.name}" if s.kind == "stgcs" else ""
             for ref, n in refs:
                 src = (label or Path(ref).stem) + ("-si" if s.model else "")
-                for seed in self.seeds:
+                for seed in s.seeds or self.seeds:
                     for p in self.planners:
                         out.append(Run(src, s.kind, ref, n, seed, p, self.time_limit, dict(s.options), s.model))
         return out
@@ -237,7 +242,7 @@ def _sizes(v, where: str) -> tuple[int, ...]:
 
 def _source(d, i: int, base: Path | None) -> Source:
     where = f"scenarios[{i}]"
-    _keys(d, {"env", "files", "stgcs", "sizes", "options", "model"}, where)
+    _keys(d, {"env", "files", "stgcs", "sizes", "options", "model", "seeds"}, where)
     kinds = [k for k in ("env", "files", "stgcs") if k in d]
     if len(kinds) != 1:
         raise ParameterError(f"{where}: give exactly one of env, files, stgcs")
@@ -246,6 +251,7 @@ def _source(d, i: int, base: Path | None) -> Source:
     if model not in ("", "single_integrator"):
         raise ParameterError(f"{where}.model: must be 'single_integrator' (the robots' v_max, 2-norm) or left out, "
                              f"got {model!r}")
+    seeds = _seeds(d["seeds"], f"{where}.seeds") if "seeds" in d else ()
     if kind == "files":
         if "sizes" in d or "options" in d:
             raise ParameterError(f"{where}: sizes and options do not apply to scenario files")
@@ -259,7 +265,7 @@ def _source(d, i: int, base: Path | None) -> Source:
             if not hits:
                 raise ParameterError(f"{where}.files: no scenario file matches {pat!r}")
             files.extend(hits)
-        return Source("files", files=tuple(files), model=model)
+        return Source("files", files=tuple(files), model=model, seeds=seeds)
     name = d[kind]
     if kind == "env":
         from ..envs import ENV_NAMES
@@ -277,7 +283,7 @@ def _source(d, i: int, base: Path | None) -> Source:
         opts = {}
     if "sizes" not in d:
         raise ParameterError(f"{where}.sizes: missing (the team sizes to run)")
-    return Source(kind, name, _sizes(d["sizes"], f"{where}.sizes"), dict(opts), model=model)
+    return Source(kind, name, _sizes(d["sizes"], f"{where}.sizes"), dict(opts), model=model, seeds=seeds)
 
 
 def _env_option_names() -> set:

@@ -273,6 +273,13 @@ def write_report(runs_files: list[str | Path], out_dir: str | Path, *, baseline:
         written.append(p)
     if ompl:
         written += write_ompl_logs(records, out / "ompl")
+    from .stgcs_compare import stgcs_markdown
+
+    text = stgcs_markdown(records)
+    if text is not None:
+        p = out / "stgcs.md"
+        p.write_text(text)
+        written.append(p)
     return written
 
 
@@ -292,10 +299,26 @@ def legacy_record(rec: dict) -> dict:
             "lower_bound": rec.get("lower_bound_total"), "wall_s": None, "error": ""}
 
 
+def legacy_stgcs_record(rec: dict) -> dict:
+    """A record of the retired ``bench/bench_stgcs.py`` runner (flat: planner, map, n, seed, status,
+    verified, runtime_s, time_limit, sum_of_costs) in this module's shape; its ST-GCS sum of costs
+    goes to ``metrics["stgcs_sum_of_costs"]``."""
+    metrics = {"stgcs_sum_of_costs": rec["sum_of_costs"]} if rec.get("sum_of_costs") is not None else {}
+    m, tl = rec["map"], rec.get("time_limit")
+    return {"key": f"legacy-stgcs-{m}-{rec['n']}-{rec['seed']}-{rec['planner']}-{tl}",
+            "run": {"source": f"stgcs:{m}", "kind": "stgcs", "scenario_ref": m, "n": rec["n"], "seed": rec["seed"],
+                    "planner": rec["planner"], "label": rec["planner"], "params": {}, "time_limit": tl},
+            "result": {"status": rec.get("status", "error"), "runtime_s": rec.get("runtime_s"), "metrics": metrics,
+                       "message": rec.get("message", ""), "stats": rec.get("stats") or {}},
+            "success": bool(rec.get("verified")), "geometric": bool(rec.get("verified")), "lower_bound": None,
+            "wall_s": rec.get("wall_s"), "error": "",
+            "env": {"host": rec.get("machine"), "commit": rec.get("commit"), "date": rec.get("date")}}
+
+
 def load_runs(files) -> list[dict]:
     """The records of runs files (a later file's record of a run replaces an earlier one); records of
-    the retired ``bench_multi.py`` runner are read too (:func:`legacy_record`), its ``not_run``
-    placeholders skipped."""
+    the retired ``bench_multi.py`` and ``bench_stgcs.py`` runners are read too (:func:`legacy_record`,
+    :func:`legacy_stgcs_record`), ``not_run`` placeholders skipped."""
     import json
 
     from ..errors import ParameterError
@@ -310,13 +333,14 @@ def load_runs(files) -> list[dict]:
             head = json.loads(first) if first.strip() else {}
         except json.JSONDecodeError:
             head = {}
-        legacy = isinstance(head, dict) and "key" not in head and "env" in head
-        if legacy:
-            for i, line in enumerate(Path(f).read_text().splitlines()):
+        flat = isinstance(head, dict) and "key" not in head
+        convert = legacy_record if flat and "env" in head else legacy_stgcs_record if flat and "map" in head else None
+        if convert is not None:
+            for line in Path(f).read_text().splitlines():
                 if line.strip():
                     rec = json.loads(line)
                     if rec.get("status") != "not_run":
-                        rec = legacy_record(rec)
+                        rec = convert(rec)
                         by_key[rec["key"]] = rec
             continue
         for rec in read_records(f):
