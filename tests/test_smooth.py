@@ -276,3 +276,36 @@ def test_cli_smooth_and_solve_smooth(tmp_path, capsys):
     assert main(["solve", str(s), "-p", "rrt", "--smooth", "-o", str(o), "-q"]) == 0
     doc = json.loads(o.read_text())
     assert doc["planner"] == "rrt+smooth" and "smooth" in doc["params"]
+
+
+def test_circle_rows_hold_on_a_warm_start_that_passes_a_tree_with_its_flat_side():
+    """A box robot passing a circle closer than its circumscribed disc allows (but clear in the
+    verifier's inf-norm): the steps there get the grown circle's support half-planes, so the warm
+    start satisfies every row (the circumscribed-disc rows alone made such programs infeasible)."""
+    import math
+
+    from stlplan.mission import mission_robustness
+    from stlplan.model import CircleObstacle
+    from stlplan.smooth.rows import RowBuilder
+
+    sc = make_scenario(start=[1, 5, 0], goal=[9, 5], obstacles=[{"type": "circle", "center": [5, 5.8],
+                                                                 "radius": 0.45}])
+    res = make_planner("cbot").solve(sc, seed=0, time_limit=20)
+    assert verify(sc, res).success
+    P = res.trajectories[0].xy
+    ob = sc.obstacles[0]
+    assert isinstance(ob, CircleObstacle)
+    floor = max(mission_robustness(sc, res.trajectories), 0.0)
+    w = sc.robots[0].size + sc.epsilon + floor
+    assert np.hypot(*(P - ob.center).T).min() < ob.radius + math.sqrt(2.0) * w  # the case arises
+    rows = RowBuilder(None, trust=0.5)
+    rows.static_circle(0, ob, P, "box", w, sc.dt)
+    assert rows.A_rows and rows.C_rows
+    for _, k, nx, ny, lam, b, _ in rows.A_rows:
+        q = (1 - lam) * P[int(k)] + lam * P[int(k) + 1]
+        assert nx * q[0] + ny * q[1] >= b - 1e-9
+        # no more than the verifier asks along n: the circle grown by the square of half-width w
+        assert b == pytest.approx(nx * ob.center[0] + ny * ob.center[1] + ob.radius + w * (abs(nx) + abs(ny)))
+    for _, k, cx, cy, Rn, _, lam in rows.C_rows:
+        q = (1 - lam) * P[int(k)] + lam * P[int(k) + 1]
+        assert math.hypot(q[0] - cx, q[1] - cy) >= Rn - 1e-9

@@ -118,19 +118,51 @@ class RowBuilder:
 
     def static_circle(self, r: int, ob: CircleObstacle, P: np.ndarray, shape: str, w: float, step: float,
                       sig: float = 1.0) -> int:
-        """A static circle against every warm sample (``R'`` = chord-grown circumscribed radius)."""
+        """A static circle against the warm samples near it.
+
+        Where the warm sample clears it, a circle row: the footprint's circumscribed disc of radius
+        ``kf w`` (``kf`` = sqrt 2 for a box) clears ``R' = chord(R + kf w, step)``, so the chord to the
+        next sample clears too. Where the warm sample is closer than that (a box passing a tree with
+        its flat side, inside the circumscribed disc but clear in the verifier's inf-norm), the two
+        steps that meet at the sample get half-planes instead: the support line of the circle grown
+        by the footprint, ``n . p >= n . c + R + w |n|_1`` (box; ``w |n|_2`` for a disc), in the
+        direction that the warm step clears best. The warm start then satisfies every row it can, and
+        the rows never demand more clearance than the verifier does along their direction."""
         from .problem import chord
 
         kf = math.sqrt(2.0) if shape == "box" else 1.0
         Rn = chord(float(ob.radius) + kf * w, step)
-        d = np.hypot(P[:, 0] - ob.center[0], P[:, 1] - ob.center[1]) - Rn
+        c = np.asarray(ob.center, float)
+        d = np.hypot(P[:, 0] - c[0], P[:, 1] - c[1]) - Rn
         ks = np.flatnonzero(d < self.reach)
         N = len(P) - 1
+        close = ks[d[ks] < 0.0]
+        tight = np.unique(np.concatenate([close - 1, close]))
+        tight = tight[(tight >= 0) & (tight < N)]
+        n_rows = 0
         for k in ks:
             # sample k is the start of step k, the last sample the end of the last step
-            self.C_rows.append((r, int(min(k, N - 1)), ob.center[0], ob.center[1], Rn, kf * sig,
-                                0.0 if k < N else 1.0))
-        return len(ks)
+            if d[k] < 0.0:
+                continue
+            self.C_rows.append((r, int(min(k, N - 1)), c[0], c[1], Rn, kf * sig, 0.0 if k < N else 1.0))
+            n_rows += 1
+        if len(tight):
+            conv = _Conv(ob)
+            Pts = np.stack([P[tight], P[tight + 1]], axis=1)  # (S, 2, 2)
+            # the grown circle's outward normal at the warm step's closer end
+            D = Pts - c[None, None, :]
+            if shape == "box":
+                D = D - np.clip(D, -w, w)  # from the nearest point of the square of half-width w around c
+            j = np.argmin(np.linalg.norm(D, axis=2), axis=1)
+            extra = _unit(D[np.arange(len(tight)), j])
+            n, _ = self._choose(Pts, conv, shape, w, extra=extra)
+            for k, nn in zip(tight, n):
+                b = float(conv.h(nn[None])[0] + _supp(shape, w, nn[None])[0])
+                sf = float(_supp(shape, 1.0, nn[None])[0]) * sig
+                for lam in (0.0, 1.0):
+                    self.A_rows.append((r, int(k), nn[0], nn[1], lam, b, sf))
+            n_rows += len(tight)
+        return n_rows
 
     def moving(self, r: int, dob, P: np.ndarray, t: np.ndarray, t_end: float, shape: str, w: float) -> int:
         """A moving obstacle: the relative motion is linear between the merged breakpoints of each step;
