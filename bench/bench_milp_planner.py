@@ -21,8 +21,6 @@ import sys
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
 
 from stlplan.envs import make_env  # noqa: E402
 from stlplan.planners import make_planner  # noqa: E402
@@ -76,7 +74,9 @@ def bench_envs(args, out):
 def bench_sun(args, out):
     for name in args.sun:
         K, paper_gap = SUN[name]
-        sc = load_scenario(ROOT / "baselines_milp" / "scenarios" / f"{name}.json")
+        from baselines_milp.scenarios import path as scenario_path
+
+        sc = load_scenario(scenario_path(name))
         for gap in (paper_gap, args.gap) if args.sun_gaps == "both" else (paper_gap,):
             row = run_one(sc, args.sun_time_limit or args.time_limit,
                           **{"segments": K, "max_segments": max(K, 30), **args.extra, "gap": gap})

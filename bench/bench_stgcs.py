@@ -25,8 +25,6 @@ import json
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
 
 
 def _clarabel_set() -> list[tuple[str, int, int]]:
