@@ -28,9 +28,10 @@ from pathlib import Path
 
 __all__ = ["PUBLISHED_METHOD", "stgcs_markdown", "stgcs_sum_of_costs"]
 
-#: our planner -> the published method it reproduces (``results.json``'s names)
-PUBLISHED_METHOD = {"pbs-stgcs": "PBS+STGCS", "sp-stgcs": "SP+STGCS", "rp-stgcs": "PP+STGCS",
-                    "sp-strrtstar": "SP+ST-RRTStar-C"}
+#: our planner -> the published methods it reproduces (``results.json``'s names), the first one a map
+#: has is used (ST-RRT*: the plain variant where published, simple2d, else the "-C" one)
+PUBLISHED_METHOD = {"pbs-stgcs": ("PBS+STGCS",), "sp-stgcs": ("SP+STGCS",), "rp-stgcs": ("PP+STGCS",),
+                    "sp-strrtstar": ("SP+ST-RRTStar", "SP+ST-RRTStar-C")}
 _MAPS = ("empty2d", "simple2d", "complex2d")
 
 
@@ -105,9 +106,10 @@ def stgcs_markdown(records: list[dict], data_dir: str | Path | None = None) -> s
         run = r["run"]
         by.setdefault((run.get("label") or run["planner"], run["planner"], run["time_limit"]), []).append(r)
     for (label, planner, tl), rs in sorted(by.items(), key=lambda kv: (kv[0][0], kv[0][2] or 0)):
-        method = PUBLISHED_METHOD.get(planner)
-        lines.append(f"\n## {label} (limit {tl:g} s per instance) vs {method or 'no published method'}\n")
-        if method is None:
+        methods = PUBLISHED_METHOD.get(planner)
+        lines.append(f"\n## {label} (limit {tl:g} s per instance) vs "
+                     f"{' or '.join(methods) if methods else 'no published method'}\n")
+        if methods is None:
             continue
         lines.append("| map | n | instances | success ours | success theirs | SoC ours | SoC theirs | SoC ratio "
                      "| both | runtime ours [s] | runtime theirs [s] |")
@@ -116,7 +118,8 @@ def stgcs_markdown(records: list[dict], data_dir: str | Path | None = None) -> s
         for r in rs:
             cells.setdefault((r["run"]["scenario_ref"], int(r["run"]["n"])), []).append(r)
         for (m, n), cs in sorted(cells.items(), key=lambda kv: (_MAPS.index(kv[0][0]), kv[0][1])):
-            P = pub.get(m, {}).get(method, {}).get(str(n))
+            method = next((x for x in methods if x in pub.get(m, {})), None)
+            P = pub.get(m, {}).get(method, {}).get(str(n)) if method else None
             if P is None:
                 continue
             idx = [_instance_index(m, n, int(r["run"]["seed"]), ddir) for r in cs]
