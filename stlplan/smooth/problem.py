@@ -32,7 +32,8 @@ Constraints (``g``):
   half-plane holds on the whole segment, as the verifier checks between
   samples;
 * *circle rows* ``||(1 - lam) p_k + lam p_{k+1} - c|| >= R' + sig m`` (static
-  circles; ``R'`` grown by the chord of a step at ``v_max``);
+  circles where the warm start clears the circumscribed disc; ``R'`` grown by the chord of a step at
+  ``v_max``; elsewhere the grown circle's support half-planes, see :mod:`stlplan.smooth.rows`);
 * linear rows: the clock and margin copies chained, the running lengths joined.
 
 Bounds (``lbx``/``ubx``) carry the rest: the start state and the hold until
