@@ -124,6 +124,33 @@ def test_a_split_pair_keeps_its_side_of_the_input_line_and_its_order(crossing):
     assert rep.min_clearance["robots"] > 2 * sc.epsilon
 
 
+def test_a_failed_program_of_a_split_group_keeps_only_its_robot(crossing, monkeypatch):
+    """Each split program keeps its robot on its side of the input's lines, which the input keeps too:
+    when one robot's program fails, that robot keeps its input and the other is still smoothed."""
+    from stlplan.smooth import stage
+
+    sc, res = crossing
+    calls = []
+    real = stage.solve_group
+
+    def second_fails(pb, **kw):
+        calls.append(pb)
+        w, st = real(pb, **kw)
+        return (None, {**st, "ipopt_status": "Infeasible_Problem_Detected"}) if len(calls) == 2 else (w, st)
+
+    monkeypatch.setattr(stage, "solve_group", second_fails)
+    out = smooth(sc, res, {"joint_max": 1, "workers": 1})
+    assert len(calls) == 2
+    rep = verify(sc, out)
+    assert rep.success, rep.problems
+    assert not out.stats["smooth"]["kept_input"], out.message
+    acc = {g["robots"][0]: g["accepted"] for g in out.stats["smooth"]["groups"]}
+    assert acc == {"a": True, "b": False}
+    np.testing.assert_array_equal(out.trajectories[1].x, res.trajectories[1].x)  # b: its input
+    assert out.trajectories[0].path_length() < res.trajectories[0].path_length()
+    assert "smoothed 1 of 2 robots" in out.message and "Infeasible" in out.message
+
+
 def test_the_process_pool_gives_the_serial_result(crossing):
     sc, res = crossing
     ser = smooth(sc, res, {"joint_max": 1, "workers": 1})

@@ -495,11 +495,10 @@ def smooth(scenario: Scenario, result: Result, options: SmoothOptions | dict | N
     workers = _workers(opts, problems)
     info["workers"] = workers
     # every program may run until the stage's deadline (an absolute time on the monotonic clock, which
-    # forked workers share): a split group is kept only when all its programs succeed, so a fair share
-    # that leaves each of them short (measured: 50 programs of 6 s each, all out of time) buys nothing
+    # forked workers share): a fair share that leaves each of them short (measured: 50 programs of 6 s
+    # each, all out of time) improves nothing
     deadline = t0 + opts.time_limit
     solved = _solve_all(problems, [deadline] * len(problems), opts, workers)
-    failed_groups = set()
     for (gi, idx, pb, lims, l_in), (w, st) in zip(built, solved):
         rbs = [scenario.robots[i] for i in idx]
         gi.update(st)
@@ -507,7 +506,6 @@ def smooth(scenario: Scenario, result: Result, options: SmoothOptions | dict | N
             gi.update(accepted=False, reason=f"IPOPT: {st['ipopt_status']}")
             reasons.append(f"group {gi['robots'][0]}: IPOPT {st['ipopt_status']} after {st['iterations']} "
                            f"iterations")
-            failed_groups.add(gi["group"])
             continue
         split = len(groups[gi["group"]]) > len(idx)
         # a split robot: its half of each pair line holds at its own later samples only, so it is cut where
@@ -523,37 +521,38 @@ def smooth(scenario: Scenario, result: Result, options: SmoothOptions | dict | N
             gi.update(accepted=False, reason="not verified: " + (rep.problems[0] if rep.problems else "?"))
             reasons.append(f"group {gi['robots'][0]}: the smoothed plan does not verify "
                            f"({rep.problems[0] if rep.problems else '?'})")
-            failed_groups.add(gi["group"])
             continue
         if not split and l_out > (1.0 + lim_len) * l_in + 1e-9:
             gi.update(accepted=False, reason="longer")
             reasons.append(f"group {gi['robots'][0]}: smoothed length {l_out:.4g} m > input {l_in:.4g} m "
                            f"+ {100 * lim_len:g} %")
-            failed_groups.add(gi["group"])
             continue
         gi["accepted"] = True
         gi["_cand"] = (idx, cand)
-    # a split group's length is judged as a whole (its programs bound each robot's own length, which the
-    # re-simulation may exceed by a little)
+    # a split group: each robot's program keeps it on its side of the input's separating lines, which the
+    # input satisfies too, so a robot whose program failed keeps its input and the others their smoothed
+    # trajectories (the whole plan is verified below). Its length is judged as a whole, the kept robots'
+    # inputs counted (the programs bound each robot's own length, which the re-simulation may exceed by a
+    # little): a longer group keeps its input.
     lim_len = opts.length_increase if opts.mode == "robustness" else opts.max_length_increase
+    longer = set()
     for gid, idx in enumerate(groups):
-        if len(idx) <= opts.joint_max or gid in failed_groups:
+        if len(idx) <= opts.joint_max:
             continue
         gis = [g for g in info["groups"] if g["group"] == gid]
         l_in = _length([trs_in[i] for i in idx])
-        l_out = sum(_length(g["_cand"][1]) for g in gis if "_cand" in g)
+        l_out = sum(_length(g["_cand"][1]) if "_cand" in g else
+                    _length([trs_in[scenario.robot_index(g["robots"][0])]]) for g in gis)
         if l_out > (1.0 + lim_len) * l_in + 1e-9:
-            failed_groups.add(gid)
+            longer.add(gid)
             reasons.append(f"group {gis[0]['robots'][0]}: smoothed length {l_out:.4g} m > input {l_in:.4g} m "
                            f"+ {100 * lim_len:g} %")
     for gi in info["groups"]:
-        # a split group's robots lean on each other's lines: one robot kept means the whole group kept
         c = gi.pop("_cand", None)
         if c is None:
             continue
-        if gi["group"] in failed_groups and len(groups[gi["group"]]) > opts.joint_max:
-            gi.update(accepted=False,
-                      reason="its split group keeps its input (another robot failed, or the group is longer)")
+        if gi["group"] in longer:
+            gi.update(accepted=False, reason="its split group keeps its input (longer as a whole)")
             continue
         for i, tr in zip(*c):
             out[i] = tr
