@@ -357,6 +357,19 @@ def _solve_all(problems, deadlines, opts: SmoothOptions, workers: int):
 
 
 # --------------------------------------------------------------------------- the stage
+def _reasons_text(reasons: list[tuple[str, str]]) -> str:
+    """``group NAME: why`` per program that kept its input, programs with the same reason together (the
+    first three names and how many more): one readable line also for 50 programs out of time."""
+    by: dict[str, list[str]] = {}
+    for name, why in reasons:
+        by.setdefault(why, []).append(name)
+    parts = []
+    for why, names in by.items():
+        who = ", ".join(names[:3]) + (f" and {len(names) - 3} more" if len(names) > 3 else "")
+        parts.append(f"group{'s' if len(names) > 1 else ''} {who}: {why}")
+    return "; ".join(parts)
+
+
 def _length(trs) -> float:
     return float(sum(tr.path_length() for tr in trs))
 
@@ -504,8 +517,7 @@ def smooth(scenario: Scenario, result: Result, options: SmoothOptions | dict | N
         gi.update(st)
         if w is None:
             gi.update(accepted=False, reason=f"IPOPT: {st['ipopt_status']}")
-            reasons.append(f"group {gi['robots'][0]}: IPOPT {st['ipopt_status']} after {st['iterations']} "
-                           f"iterations")
+            reasons.append((gi['robots'][0], f"IPOPT {st['ipopt_status']}"))
             continue
         split = len(groups[gi["group"]]) > len(idx)
         # a split robot: its half of each pair line holds at its own later samples only, so it is cut where
@@ -519,13 +531,13 @@ def smooth(scenario: Scenario, result: Result, options: SmoothOptions | dict | N
         lim_len = opts.length_increase if opts.mode == "robustness" else opts.max_length_increase
         if not rep.success:
             gi.update(accepted=False, reason="not verified: " + (rep.problems[0] if rep.problems else "?"))
-            reasons.append(f"group {gi['robots'][0]}: the smoothed plan does not verify "
-                           f"({rep.problems[0] if rep.problems else '?'})")
+            reasons.append((gi['robots'][0], "the smoothed plan does not verify "
+                                                f"({rep.problems[0] if rep.problems else '?'})"))
             continue
         if not split and l_out > (1.0 + lim_len) * l_in + 1e-9:
             gi.update(accepted=False, reason="longer")
-            reasons.append(f"group {gi['robots'][0]}: smoothed length {l_out:.4g} m > input {l_in:.4g} m "
-                           f"+ {100 * lim_len:g} %")
+            reasons.append((gi['robots'][0], f"smoothed length {l_out:.4g} m > input {l_in:.4g} m "
+                                                f"+ {100 * lim_len:g} %"))
             continue
         gi["accepted"] = True
         gi["_cand"] = (idx, cand)
@@ -545,8 +557,8 @@ def smooth(scenario: Scenario, result: Result, options: SmoothOptions | dict | N
                     _length([trs_in[scenario.robot_index(g["robots"][0])]]) for g in gis)
         if l_out > (1.0 + lim_len) * l_in + 1e-9:
             longer.add(gid)
-            reasons.append(f"group {gis[0]['robots'][0]}: smoothed length {l_out:.4g} m > input {l_in:.4g} m "
-                           f"+ {100 * lim_len:g} %")
+            reasons.append((gis[0]['robots'][0], f"smoothed length {l_out:.4g} m > input {l_in:.4g} m "
+                                                  f"+ {100 * lim_len:g} %"))
     for gi in info["groups"]:
         c = gi.pop("_cand", None)
         if c is None:
@@ -558,7 +570,7 @@ def smooth(scenario: Scenario, result: Result, options: SmoothOptions | dict | N
             out[i] = tr
     n_acc = sum(1 for g in info["groups"] if g.get("accepted"))
     if n_acc == 0:
-        return finish(trs_in, "smooth: input kept: " + "; ".join(reasons), True)
+        return finish(trs_in, "smooth: input kept: " + _reasons_text(reasons), True)
     cand_res = Result(scenario.name, "smooth", Status.SOLVED, out)
     rep = verify(scenario, cand_res)
     if not rep.success and rep_in.success:
@@ -584,7 +596,7 @@ def smooth(scenario: Scenario, result: Result, options: SmoothOptions | dict | N
     msg = f"smoothed {sum(len(g['robots']) for g in info['groups'] if g.get('accepted'))} of {n_total} robots " \
           f"in {n_acc} of {len(info['groups'])} programs ({len(groups)} groups, {opts.mode} mode)"
     if reasons:
-        msg += "; kept the input for " + "; ".join(reasons)
+        msg += "; kept the input for " + _reasons_text(reasons)
     left = opts.time_limit - (time.perf_counter() - t0)
     if opts.passes > 1 and opts.mode == "length" and left > 0.5:
         # another pass from this output: its separating lines, trust region and clock chosen afresh
