@@ -1,7 +1,7 @@
 """The ``stlplan`` command line.
 
 Subcommands: ``solve``, ``planners``, ``verify``, ``smooth``, ``validate``,
-``scenario make|show``, ``plot``, ``animate``, ``bench run|report``, ``demo``. Run ``stlplan COMMAND --help``
+``scenario make|show``, ``plot``, ``animate``, ``view``, ``bench run|report``, ``demo``. Run ``stlplan COMMAND --help``
 for each one's options and examples.
 
 Exit codes: 0 success; 1 the plan was not found or not verified; 2 bad input
@@ -362,6 +362,28 @@ def cmd_animate(args) -> int:
     return EXIT_OK
 
 
+def cmd_view(args) -> int:
+    from .view import write_html
+
+    out = _check_output(args.output, (".html", ".htm"))
+    if args.max_runs < 0:
+        raise CLIError("--max-runs must be >= 0")
+    if args.label is not None and len(args.label) != len(args.result):
+        raise CLIError(f"--label: give one per RESULT ({len(args.result)}), got {len(args.label)}")
+    if sum(str(r) == STDIO for r in args.result) > 1:
+        raise CLIError("result: standard input ('-') can be read once; give files")
+    sc = _load_scenario(args.scenario)
+    results = []
+    for r in args.result:  # files stay names (named in errors, matched with the runs' "result")
+        results.append(_load_result(r) if str(r) == STDIO else r)
+    info = _warnings_to_stderr(write_html, sc, results, out, runs=args.runs or None, labels=args.label,
+                               verify=args.verify, max_runs=args.max_runs)
+    runs = f", {info['runs']} executed run{'s' * (info['runs'] != 1)}" if args.runs else ""
+    _out(f"wrote {out}: {info['results']} result{'s' * (info['results'] != 1)}, {info['robots']} "
+         f"robot{'s' * (info['robots'] != 1)}{runs}, {info['bytes'] / 1000:.0f} kB")
+    return EXIT_OK
+
+
 def cmd_demo(args) -> int:
     from .demo import run_demo
 
@@ -403,6 +425,7 @@ def build_parser() -> argparse.ArgumentParser:
   stlplan verify s.json r.json
   stlplan plot s.json r.json -o plan.png
   stlplan animate s.json r.json -o run.gif --fps 10 --speed 2
+  stlplan view s.json r.json -o plan.html
   stlplan solve s.json -p stlcbot -o - | stlplan verify s.json -
 
 conventions: `-` is standard input as SCENARIO or RESULT and standard output as `-o -`; every command
@@ -563,6 +586,28 @@ exit codes: 0 valid, 2 invalid (the reason names the field, e.g. robots[2].size:
     p.add_argument("--width", type=float, default=6.0, metavar="IN", help="width in inches (default 6)")
     p.add_argument("--colors", type=int, metavar="N",
                    help="GIF palette size, 2-255 (default 64, 128 beyond 10 robots)")
+
+    p = _sub(subs, "view", cmd_view, "write an interactive HTML viewer of plans",
+             "Write one self-contained HTML file (works offline: no network, script and styles inline) to look\n"
+             "at plans of SCENARIO: a time slider with play/pause and speed; per RESULT a map (obstacles, moving\n"
+             "obstacles, the spec's regions, footprints, names and trails) and, below it, each robot's speed and\n"
+             "turn rate, the pairwise minimum clearance and the mission's safety robustness over time; hover a\n"
+             "robot for its state and clearance. Several RESULTs sit side by side on one slider; --runs draws\n"
+             "executed runs of `stlplan simulate` as faint trails around the plan.",
+             """examples:
+  stlplan view s.json r.json -o plan.html
+  stlplan view s.json r.json r_smooth.json --label stlcbot --label smoothed -o compare.html
+  stlplan view s.json r.json --runs runs.json -o runs.html
+  stlplan view s.json r.json --verify -o plan.html      (also show the verifier's verdict)
+
+exit codes: 0 written, 2 bad input (e.g. a result that is not solved: one line naming the file)""", par)
+    p.add_argument("scenario", metavar="SCENARIO", help="scenario file (- for standard input)")
+    p.add_argument("result", metavar="RESULT", nargs="+", help="solved result file(s), one panel each")
+    p.add_argument("-o", "--output", required=True, metavar="HTML", help="HTML file to write (.html)")
+    p.add_argument("--runs", action="append", metavar="RUNS", help="executed runs (stlplan.simruns/1 JSON; repeatable)")
+    p.add_argument("--label", action="append", metavar="TEXT", help="panel title, one per RESULT (repeatable)")
+    p.add_argument("--max-runs", type=int, default=50, metavar="N", help="most executed runs drawn per result (default 50)")
+    p.add_argument("--verify", action="store_true", help="also run the verifier on each plan and show its verdict")
 
     from .cli_bench import add_bench_parser
 

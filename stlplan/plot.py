@@ -154,24 +154,12 @@ def robot_colors(n: int) -> list:
 
     tab10 up to 10 robots; up to 20 tab20 with its ten dark shades first (so
     robots next to each other never get two shades of one hue); beyond that
-    hues a golden angle apart at three lightness levels.
+    hues a golden angle apart at three lightness levels (:func:`stlplan.colors.robot_colors`,
+    which the HTML viewer shares).
     """
-    import matplotlib
-    from matplotlib.colors import hsv_to_rgb
+    from .colors import robot_colors as colors
 
-    if n <= 10:
-        cmap = matplotlib.colormaps["tab10"]
-        return [cmap(i) for i in range(n)]
-    if n <= 20:
-        cmap = matplotlib.colormaps["tab20"]
-        order = list(range(0, 20, 2)) + list(range(1, 20, 2))
-        return [cmap(order[i]) for i in range(n)]
-    levels = ((0.9, 0.9), (0.85, 0.55), (0.6, 0.8))  # (saturation, value): bright, dark, muted
-    out = []
-    for i in range(n):
-        sat, val = levels[i % 3]
-        out.append(tuple(hsv_to_rgb(((i * 0.6180339887) % 1.0, sat, val))) + (1.0,))
-    return out
+    return colors(n)
 
 
 def _makespan(result: Result | None) -> float:
