@@ -170,6 +170,7 @@
       sizeCanvas(P.map, W, H);
       P.bg = document.createElement("canvas"); P.bg.width = P.map.width; P.bg.height = P.map.height;
       drawBackground(P);
+      buildKeys(P);
       P.plots.forEach(function (pl) {
         sizeCanvas(pl.canvas, W, PLOT_H);
         pl.bg = document.createElement("canvas"); pl.bg.width = pl.canvas.width; pl.bg.height = pl.canvas.height;
@@ -261,6 +262,29 @@
     });
   }
 
+  // Trails since t = 0, drawn in bounded time: keyframes every KEY_STEP seconds hold the background and
+  // every trail up to their time; a frame copies the last keyframe and adds the trails since it.
+  var KEYS = Math.max(1, Math.min(16, Math.ceil(T_END / 1.0))), KEY_STEP = T_END / KEYS;
+  function trailStyle(g) { g.lineWidth = 2; g.lineJoin = "round"; g.lineCap = "round"; }
+  function trailPiece(g, P, i, ta, tb) {  // robot i's trail from time ta to tb
+    var r = P.robots[i], ka = seek(r.t, ta), kb = seek(r.t, tb);
+    g.strokeStyle = S.robots[i].color; g.beginPath();
+    g.moveTo(px(P, interp(r.t, r.x, ta, ka)), py(P, interp(r.t, r.y, ta, ka)));
+    for (var j = ka + 1; j <= kb; j++) if (r.t[j] > ta) g.lineTo(px(P, r.x[j]), py(P, r.y[j]));
+    g.lineTo(px(P, interp(r.t, r.x, tb, kb)), py(P, interp(r.t, r.y, tb, kb)));
+    g.stroke();
+  }
+  function buildKeys(P) {
+    P.keys = [];
+    var prev = P.bg;
+    for (var k = 0; k <= KEYS; k++) {
+      var c = document.createElement("canvas"); c.width = P.bg.width; c.height = P.bg.height;
+      var g = ctxOf(c); g.drawImage(prev, 0, 0, P.W, P.H);
+      if (k > 0) { trailStyle(g); for (var i = 0; i < NR; i++) trailPiece(g, P, i, (k - 1) * KEY_STEP, k * KEY_STEP); }
+      P.keys.push(c); prev = c;
+    }
+  }
+
   function finiteRange(arrs) {
     var lo = Infinity, hi = -Infinity;
     arrs.forEach(function (a) { if (!a) return; for (var k = 0; k < a.length; k++) { var v = a[k]; if (v === v && isFinite(v)) { if (v < lo) lo = v; if (v > hi) hi = v; } } });
@@ -345,8 +369,10 @@
 
   // ------------------------------------------------------------------ frames
   function drawMap(P, tt) {
-    var g = ctxOf(P.map);
-    g.drawImage(P.bg, 0, 0, P.W, P.H);
+    var g = ctxOf(P.map), key = Math.min(KEYS, Math.max(0, Math.floor(tt / KEY_STEP + 1e-9)));
+    g.drawImage(P.keys[key], 0, 0, P.W, P.H);
+    trailStyle(g);
+    if (tt > key * KEY_STEP) for (var i = 0; i < NR; i++) trailPiece(g, P, i, key * KEY_STEP, tt);
     // regions whose window opens or closes during the plan, outlined while open
     S.regions.forEach(function (reg) {
       var b = reg.b === null ? Infinity : reg.b;
@@ -365,14 +391,10 @@
       g.globalAlpha = 1;
     }
     var states = [];
-    g.lineWidth = 2; g.lineJoin = "round";
-    P.robots.forEach(function (r, i) {  // trails
-      var k = seek(r.t, tt), st = robotState(P, i, tt);
+    for (var i = 0; i < NR; i++) {
+      var st = robotState(P, i, tt);
       st.px = px(P, st.x); st.py = py(P, st.y); states.push(st);
-      g.strokeStyle = S.robots[i].color; g.beginPath(); g.moveTo(px(P, r.x[0]), py(P, r.y[0]));
-      for (var j = 1; j <= k; j++) g.lineTo(px(P, r.x[j]), py(P, r.y[j]));
-      g.lineTo(st.px, st.py); g.stroke();
-    });
+    }
     var font = NR > 20 ? 10 : 11;
     g.font = font + "px sans-serif"; g.textBaseline = "bottom";
     states.forEach(function (st, i) {  // footprints, headings, names
