@@ -150,7 +150,8 @@
     add("makespan " + fmt(I.makespan, 1) + " s");
     add("mission \u03c1 = " + fmt(I.robustness, 4) + " m");
     add("min \u03bc at t = " + fmt(I.safety_min_t, 2) + " s");
-    if (I.runs) add("executed runs: " + I.runs.runs.length + " of " + I.runs.total + " drawn");
+    if (I.runs) add(I.runs.runs.length + " executed run" + (I.runs.runs.length === 1 ? "" : "s") + " drawn (" +
+                    I.runs.total + " in " + I.runs.sources.join(", ") + ")");
     parts.forEach(function (s, k) { if (k) meta.appendChild(document.createTextNode(" \u00b7 ")); meta.appendChild(s); });
   }
 
@@ -165,7 +166,7 @@
     if (bh * s + 2 * m > maxH) s = (maxH - 2 * m) / bh;
     var H = Math.ceil(bh * s + 2 * m);
     panels.forEach(function (P) {
-      P.W = W; P.H = H; P.s = s; P.m = m;
+      P.W = W; P.H = H; P.s = s; P.m = m; P.div.style.width = W + "px";
       P.ox = m + (W - 2 * m - bw * s) / 2;
       sizeCanvas(P.map, W, H);
       P.bg = document.createElement("canvas"); P.bg.width = P.map.width; P.bg.height = P.map.height;

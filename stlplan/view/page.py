@@ -182,7 +182,7 @@ def _runs_data(sc: Scenario, runs: list[SimRuns], max_runs: int) -> dict | None:
             if one:
                 kept.append(one)
     return {"runs": kept, "with_trajectories": with_traj, "total": total,
-            "sources": [sr.source for sr in runs]}
+            "sources": [Path(sr.source).name for sr in runs]}
 
 
 def view_data(scenario: Scenario, results: list[Result], *, names: list[str], labels: list[str],
