@@ -372,7 +372,7 @@ def cmd_view(args) -> int:
         raise CLIError(f"--label: give one per RESULT ({len(args.result)}), got {len(args.label)}")
     if sum(str(r) == STDIO for r in args.result) > 1:
         raise CLIError("result: standard input ('-') can be read once; give files")
-    sc = _load_scenario(args.scenario)
+    sc = _load_scenario(args.scenario, semantic=False)
     results = []
     for r in args.result:  # files stay names (named in errors, matched with the runs' "result")
         results.append(_load_result(r) if str(r) == STDIO else r)

@@ -66,14 +66,15 @@ def circle_result(sc, *, T: float = 60.0, omega: float = 2 * math.pi / 30, phase
     return Result(sc.name, planner, Status.SOLVED, trs, seed=0)
 
 
-def runs_doc(sc, res, n_runs: int = 5, *, result_name: str | None = None, seed: int = 0) -> dict:
-    """A ``stlplan.simruns/1`` document: the plan with noise, one run without trajectories, unknown keys."""
+def runs_doc(sc, res, n_runs: int = 5, *, result_name: str | None = None, seed: int = 0, step: float = 0.02) -> dict:
+    """A ``stlplan.simruns/1`` document: the plan with noise, sampled every ``step`` s; one run without
+    trajectories, unknown keys."""
     rng = np.random.default_rng(seed)
     runs = [{"seed": 99, "collided": False}]  # no trajectories: skipped
     for k in range(n_runs):
         trajs = {}
         for tr in res.trajectories:
-            t = np.arange(0.0, tr.t[-1] + 1e-9, 0.02)
+            t = np.arange(0.0, tr.t[-1] + 1e-9, step)
             trajs[tr.robot] = {"t": t.tolist(), "x": (np.interp(t, tr.t, tr.x) + rng.normal(0, 0.03, len(t))).tolist(),
                                "y": (np.interp(t, tr.t, tr.y) + rng.normal(0, 0.03, len(t))).tolist(),
                                "theta": [0.0] * len(t)}
@@ -126,6 +127,17 @@ def test_page_is_self_contained_and_the_data_gives_back_the_trajectories():
             assert np.abs(v[:-1] - segment_speeds(tr.t, tr.xy)).max() <= 0.5e-3 + 1e-12
 
 
+def test_the_page_assets_are_package_data():
+    import tomllib
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    data = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]["stlplan.view"]
+    assets = sorted(p.name for p in (root / "stlplan" / "view").iterdir() if p.suffix in (".html", ".js", ".css"))
+    assert assets == ["page.css", "page.html", "page.js"]
+    assert all(any(Path(a).match(pattern) for pattern in data) for a in assets)
+
+
 def test_names_cannot_break_out_of_the_script():
     sc = circle_scenario(names=["r0", "amr-01", "</script><b>x & y</b><!--"], spec=None)
     text = view_html(sc, [circle_result(sc)])
@@ -154,7 +166,7 @@ def test_size_at_12_robots_over_60_s_with_runs(tmp_path):
     r1, r2, runs = tmp_path / "r.json", tmp_path / "r_smooth.json", tmp_path / "runs.json"
     save_result(res, r1)
     save_result(smooth, r2)
-    runs.write_text(json.dumps(runs_doc(sc, res, 60, result_name="r.json")))
+    runs.write_text(json.dumps(runs_doc(sc, res, 60, result_name="r.json", step=0.2)))  # 0.2 s: as embedded
     info = write_html(sc, [r1, r2], tmp_path / "v.html", runs=[runs])
     assert info["bytes"] < 3_000_000 and info["runs"] == 50 and info["results"] == 2
     one = write_html(sc, [res], tmp_path / "one.html")

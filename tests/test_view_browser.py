@@ -96,6 +96,7 @@ def test_slider_moves_every_panel_to_the_result_files_positions(browser, pages):
     for t in (0.0, 7.33, 30.05, 59.99, 60.0):
         st = slide(browser, t)
         assert st["t"] == pytest.approx(t)  # one slider for both panels
+        assert np.allclose(st["moving"], [ob.position(t) for ob in pages["sc"].dynamic_obstacles], atol=1e-9)
         for panel, res in zip(st["panels"], pages["results"]):
             for rob, tr in zip(panel["robots"], res.trajectories):
                 assert rob["name"] == tr.robot

@@ -290,8 +290,9 @@
     var lo = Infinity, hi = -Infinity;
     arrs.forEach(function (a) { if (!a) return; for (var k = 0; k < a.length; k++) { var v = a[k]; if (v === v && isFinite(v)) { if (v < lo) lo = v; if (v > hi) hi = v; } } });
     if (lo > hi) { lo = 0; hi = 1; }
+    var data = [lo, hi];
     if (hi - lo < 1e-9) { lo -= 0.5; hi += 0.5; }
-    var pad = 0.06 * (hi - lo); return [lo - pad, hi + pad];
+    var pad = 0.06 * (hi - lo); return [lo - pad, hi + pad, data];
   }
   function plotData(P, key) {  // [[times, values, colour, width, dash]], the y range
     var lines = [], S2 = P.series, grid = null;
@@ -322,7 +323,10 @@
     if (key === "clear") refs.push([2 * S.epsilon, "#b22222", [4, 3]]);
     if (key === "rob") { refs.push([0, "#b22222", null]); if (P.info.robustness !== null) refs.push([P.info.robustness, "#555555", [5, 3]]); }
     if (key === "v" || key === "omega") refs.push([0, "#bbbbbb", null]);
-    refs.forEach(function (r) { if (r[0] < range[0]) range[0] = r[0] - 0.02 * (range[1] - range[0]); if (r[0] > range[1]) range[1] = r[0] + 0.02 * (range[1] - range[0]); });
+    refs.forEach(function (r) {
+      var span = range[1] - range[0];
+      if (r[0] < range[0]) range[0] = r[0] - 0.02 * span; if (r[0] > range[1]) range[1] = r[0] + 0.02 * span;
+    });
     return { lines: lines, range: range, refs: refs };
   }
   var PL = 44, PR = 8, PT = 14, PB = 14;
@@ -337,7 +341,11 @@
     g.strokeStyle = "#999"; g.lineWidth = 1; g.strokeRect(x0, y0, x1 - x0, y1 - y0);
     g.fillStyle = "#333"; g.font = "11px sans-serif"; g.textBaseline = "top"; g.fillText(pl.title, x0, 1);
     g.font = "10px sans-serif"; g.textBaseline = "middle"; g.textAlign = "right";
-    g.fillText(d.range[1].toPrecision(3), x0 - 3, y0 + 4); g.fillText(d.range[0].toPrecision(3), x0 - 3, y1 - 4);
+    if (d.lines.length) {  // the data's own smallest and largest values, at their heights
+      var lab = function (v) { return Math.abs(v) < 5e-4 ? "0" : v.toPrecision(3); };
+      g.fillText(lab(d.range[2][1]), x0 - 3, Math.max(y0 + 4, Y(d.range[2][1])));
+      g.fillText(lab(d.range[2][0]), x0 - 3, Math.min(y1 - 4, Y(d.range[2][0])));
+    }
     g.textAlign = "center"; g.textBaseline = "top";
     var step = niceStep(T_END);
     for (var t = 0; t <= T_END + 1e-9; t += step) { g.fillText(String(Math.round(t * 100) / 100), X(t), y1 + 2); }
@@ -357,6 +365,11 @@
       }
       g.stroke();
     });
+    if (!d.lines.length) {
+      g.fillStyle = "#666"; g.font = "11px sans-serif"; g.textAlign = "center"; g.textBaseline = "middle";
+      g.fillText(pl.key === "omega" ? "single integrators: no turn rate" : "no data", (x0 + x1) / 2, (y0 + y1) / 2);
+      g.textAlign = "left";
+    }
     if (pl.key === "rob" && P.info.safety_min_t !== null) {
       var vm = gridAt(P.series.safety, P.series.dt, P.info.safety_min_t);
       g.fillStyle = "#b22222"; g.beginPath(); g.arc(X(P.info.safety_min_t), Y(vm), 3, 0, 2 * Math.PI); g.fill();
@@ -499,7 +512,8 @@
   // ------------------------------------------------------------------ for scripts (and the browser tests)
   window.stlplanView = {
     state: function () {
-      return { t: view.t, t_end: T_END, playing: view.playing, panels: panels.map(function (P) {
+      return { t: view.t, t_end: T_END, playing: view.playing,
+               moving: S.moving.map(function (m) { return movingAt(m, view.t); }), panels: panels.map(function (P) {
         return { label: P.info.label, robots: P.states.map(function (st, i) {
           return { name: S.robots[i].name, x: st.x, y: st.y, theta: st.theta, v: st.v, omega: st.omega,
                    clear_robots: isFinite(st.clear_robots) ? st.clear_robots : null,
