@@ -225,6 +225,7 @@ def test_runs_are_read_leniently_and_matched_to_their_result(tmp_path):
     assert sr.total == 4 and len(sr.runs) == 3 and sr.result == "r2.json"
     runs = tmp_path / "runs.json"
     runs.write_text(json.dumps(runs_doc(sc, other, 3, result_name=str(r2))))
+    assert load_runs(runs).total == 4 and load_runs(runs).source == str(runs)
     d = page_data(view_html(sc, [r1, r2], runs=[runs]))
     assert d["results"][0]["runs"] is None and len(d["results"][1]["runs"]["runs"]) == 3
     assert d["results"][1]["runs"]["total"] == 4
@@ -248,6 +249,15 @@ def test_runs_are_read_leniently_and_matched_to_their_result(tmp_path):
 def test_bad_runs_documents(doc, match):
     with pytest.raises(ParameterError, match=match):
         runs_from_dict(doc, "bad.json")
+
+
+def test_unreadable_runs_files(tmp_path):
+    bad = tmp_path / "runs.json"
+    bad.write_text("{ not json")
+    with pytest.raises(ParameterError, match=rf"^runs: {bad}: not valid JSON"):
+        load_runs(bad)
+    with pytest.raises(ParameterError, match="cannot read"):
+        load_runs(tmp_path / "none.json")
 
 
 # --------------------------------------------------------------------------- bad input, the command line

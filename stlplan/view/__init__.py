@@ -24,7 +24,7 @@ Examples
 --------
 >>> from stlplan.view import write_html                              # doctest: +SKIP
 >>> write_html(sc, [res, res_smooth], "plan.html", labels=["stlcbot", "smoothed"])  # doctest: +SKIP
-{'path': 'plan.html', 'bytes': 201345, 'results': 2, 'robots': 12, 'runs': 0}
+{'path': 'plan.html', 'bytes': 308562, 'results': 2, 'robots': 12, 'runs': 0}
 """
 
 from __future__ import annotations

@@ -136,7 +136,7 @@ def _check_viewable(sc: Scenario, res: Result, name: str) -> None:
         raise ResultError(f"{name}: no trajectory for robot {missing[0]!r} (a solved result has one per robot)")
 
 
-def _robot_data(tr, robot) -> dict:
+def _robot_data(tr) -> dict:
     d = {"model": tr.model, "t": _delta(tr.t, UNITS["t"]), "x": _delta(tr.x, UNITS["pos"]),
          "y": _delta(tr.y, UNITS["pos"])}
     if tr.model == "unicycle" and tr.theta is not None and tr.v is not None and tr.omega is not None:
@@ -150,7 +150,8 @@ def _robot_data(tr, robot) -> dict:
     return d
 
 
-def _series_data(sc: Scenario, res: Result) -> dict:
+def _series_data(sc: Scenario, res: Result) -> tuple:
+    """The plotted series as stored (block minima beyond MAX_SERIES steps), and the full PlanSeries."""
     s = plan_series(sc, res.trajectories)
     block = max(1, -(-s.n // MAX_SERIES))
     u = UNITS["series"]
@@ -236,7 +237,7 @@ def view_data(scenario: Scenario, results: list[Result], *, names: list[str], la
             "path_length_total": _r(total, 3), "makespan": _r(max(tr.duration for tr in trs), 3),
             "robustness": _r(s.robustness), "safety_min_t": _r(s.safety_min_k * s.dt, 3),
             "verified": verdict, "message": " ".join(res.message.split()),
-            "robots": [_robot_data(tr, scenario.robots[order[tr.robot]]) for tr in trs],
+            "robots": [_robot_data(tr) for tr in trs],
             "series": series,
             "runs": _runs_data(scenario, (runs or [[]] * len(results))[k], max_runs),
         })
