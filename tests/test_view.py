@@ -303,3 +303,25 @@ def test_cli_view(tmp_path, capsys):
     rc = main(["view", str(s), str(r), "-o", str(tmp_path / "plan.png")])
     assert rc == 2 and "unsupported output type '.png'" in capsys.readouterr().err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.json", "plan.html", "r.json", "runs.json", "s.json"]
+
+
+def test_a_real_plan_with_the_verifiers_verdict(tmp_path, capsys):
+    from stlplan.planners import make_planner
+
+    sc = scenario_from_dict({"format": "stlplan.scenario/1", "name": "room", "bounds": [0, 0, 6, 4],
+                             "robots": [{"name": "a", "start": [1, 1, 0], "goal": [5, 3]},
+                                        {"name": "b", "start": [5, 1, math.pi], "goal": [1, 3], "shape": "disc"}],
+                             "horizon": 30, "goal_radius": 0.2, "epsilon": 0.05})
+    res = make_planner("stlcbot").solve(sc, seed=0, time_limit=20)
+    assert res.status == Status.SOLVED, res.message
+    s, r, out = tmp_path / "s.json", tmp_path / "r.json", tmp_path / "v.html"
+    save_scenario(sc, s)
+    save_result(res, r)
+    assert main(["view", str(s), str(r), "--verify", "-o", str(out)]) == 0
+    panel = page_data(out.read_text())["results"][0]
+    assert panel["verified"] == {"success": True, "problems": []}
+    assert panel["robustness"] == pytest.approx(res.metrics["robustness"], abs=1e-6)
+    # the page's series and positions are the plan's: its minimum clearance is the verifier's bound
+    s_ = plan_series(sc, res.trajectories)
+    assert s_.min_pair.min() > 2 * sc.epsilon and panel["series"]["min_pair"][0] == round(s_.min_pair[0] * 1000)
+    capsys.readouterr()
