@@ -416,6 +416,12 @@
       g.beginPath();
       if (rb.shape === "box") g.rect(st.px - h, st.py - h, 2 * h, 2 * h); else g.arc(st.px, st.py, h, 0, 2 * Math.PI);
       g.fillStyle = rgba(c, 0.7); g.fill(); g.strokeStyle = "#000"; g.lineWidth = hov ? 2.5 : 0.8; g.stroke();
+      if (S.epsilon > 0) {  // the footprint grown by epsilon, as the verifier checks it against obstacles
+        var he = h + S.epsilon * P.s;
+        g.beginPath();
+        if (rb.shape === "box") g.rect(st.px - he, st.py - he, 2 * he, 2 * he); else g.arc(st.px, st.py, he, 0, 2 * Math.PI);
+        g.strokeStyle = rgba(c, 0.9); g.lineWidth = 0.7; g.setLineDash([2, 2]); g.stroke(); g.setLineDash([]);
+      }
       g.beginPath(); g.arc(st.px, st.py, 2.2, 0, 2 * Math.PI); g.fillStyle = c; g.fill();
       if (st.theta !== null) {
         var L = Math.max(1.3 * h, 7);
