@@ -10,7 +10,8 @@ here: the plan plus 3 cm noise every 0.1 s, in the ``stlplan.simruns/1`` shape):
 - ``bytes``: the file's size;
 - ``frames`` (when ``/usr/bin/chromium``, ``/usr/bin/chromedriver`` and selenium are there): the page
   in headless Chromium, the slider stepped through 61 times (each frame read back, so drawn), then 2 s
-  of playing at 10x; the first draw after loading apart. ``--screenshot FILE`` saves the page of the
+  of playing at 10x; apart, the page's layout at load (its static layers and trail keyframes drawn)
+  and the first frame after it. ``--screenshot FILE`` saves the page of the
   12-robot comparison at t = 21 s.
 
 Usage::
@@ -84,7 +85,8 @@ def _frames(drv, page: Path) -> dict:
     time.sleep(2.0)
     play = drv.execute_script("stlplanView.play(false); return stlplanView.frameStats();")
     keep = ("frames", "max_ms", "median_ms", "mean_ms")
-    return {"load_s": round(load_s, 3), "first_draw_ms": round(first["max_ms"], 1),
+    return {"load_s": round(load_s, 3), "layout_ms": round(first["layout_ms"], 1),
+            "first_draw_ms": round(first["max_ms"], 1),
             "steps": {k: round(step[k], 2) for k in keep}, "playing": {k: round(play[k], 2) for k in keep}}
 
 

@@ -157,7 +157,9 @@
 
   // ------------------------------------------------------------------ layout and static layers
   var DPR = 1;
+  function settle(c) { c.getContext("2d").getImageData(0, 0, 1, 1); }  // draw what was recorded, now
   function layout() {
+    var t0 = performance.now();
     DPR = window.devicePixelRatio || 1;
     var n = panels.length, avail = Math.max(320, (document.documentElement.clientWidth - 20 - 10 * (n - 1)) / n - 14);
     var W = Math.floor(Math.min(avail, 900));
@@ -177,7 +179,10 @@
         pl.bg = document.createElement("canvas"); pl.bg.width = pl.canvas.width; pl.bg.height = pl.canvas.height;
         drawPlotBackground(P, pl);
       });
+      // the static layers are drawn here, at load (and on resize), not lazily by the first frame
+      P.keys.forEach(settle); P.plots.forEach(function (pl) { settle(pl.bg); });
     });
+    view.layoutMs = performance.now() - t0;
   }
   function sizeCanvas(c, w, h) {
     c.width = Math.round(w * DPR); c.height = Math.round(h * DPR); c.style.width = w + "px"; c.style.height = h + "px";
@@ -532,7 +537,8 @@
     frameStats: function () {
       var s = view.stats, sorted = s.times.slice().sort(function (a, b) { return a - b; });
       return { frames: s.frames, max_ms: s.max, mean_ms: s.frames ? s.total / s.frames : 0, last_ms: s.last,
-               median_ms: sorted.length ? sorted[sorted.length >> 1] : 0, flush: view.flush };
+               median_ms: sorted.length ? sorted[sorted.length >> 1] : 0, flush: view.flush,
+               layout_ms: view.layoutMs };
     },
     resetStats: function () { view.stats = { frames: 0, total: 0, max: 0, last: 0, times: [] }; },
     setFlush: function (on) { view.flush = !!on; }
