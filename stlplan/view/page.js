@@ -234,6 +234,10 @@
       if (reg.kind === "avoid") { g.fillStyle = pat; g.fill(); }
       g.setLineDash(reg.kind === "stay" ? [6, 4] : []); g.strokeStyle = c[0]; g.lineWidth = 1.2; g.stroke(); g.setLineDash([]);
     });
+    g.font = "10px sans-serif"; g.textBaseline = "bottom";  // what each region is (kind, robots, window)
+    S.regions.forEach(function (reg) {
+      g.fillStyle = regionColor(reg)[0]; g.fillText(reg.label, px(P, reg.box[0]), py(P, reg.box[3]) - 1);
+    });
     g.fillStyle = rgba(OBSTACLE, 0.85); g.strokeStyle = OBSTACLE; g.lineWidth = 1;
     S.obstacles.forEach(function (o) { shapePath(g, P, o, 0, 0); g.fill(); g.stroke(); });
     g.strokeStyle = rgba(MOVING, 0.7); g.setLineDash([5, 4]); g.lineWidth = 1;
@@ -243,7 +247,7 @@
     g.setLineDash([]);
     // executed runs: faint trails
     if (P.runs.length) {
-      g.globalAlpha = Math.min(0.3, Math.max(0.05, 3 / Math.max(1, P.nRuns))); g.lineWidth = 1;
+      g.globalAlpha = Math.min(0.2, Math.max(0.025, 1.2 / Math.max(1, P.nRuns))); g.lineWidth = 1;
       P.runs.forEach(function (e) {
         g.strokeStyle = S.robots[e.ri].color; g.beginPath();
         for (var k = 0; k < e.x.length; k++) { var X = px(P, e.x[k]), Y = py(P, e.y[k]); if (k) g.lineTo(X, Y); else g.moveTo(X, Y); }
