@@ -1,6 +1,6 @@
 """The ``stlplan`` command line.
 
-Subcommands: ``solve``, ``planners``, ``verify``, ``smooth``, ``validate``,
+Subcommands: ``solve``, ``planners``, ``verify``, ``smooth``, ``simulate``, ``validate``,
 ``scenario make|show``, ``plot``, ``animate``, ``bench run|report``, ``demo``. Run ``stlplan COMMAND --help``
 for each one's options and examples.
 
@@ -74,6 +74,8 @@ def cmd_solve(args) -> int:
     _RUN["data_on_stdout"] = str(out) == STDIO
     try:
         sc = _load_scenario(args.scenario)
+        if args.epsilon is not None:
+            sc = sc.with_epsilon(args.epsilon)  # the one place: planners and --verify see this copy
         params = dict(parse_param(p) for p in (args.param or []))
         if args.time_limit is not None and not args.time_limit > 0:
             raise CLIError("--time-limit must be > 0")
@@ -187,7 +189,7 @@ def cmd_verify(args) -> int:
     sc = _load_scenario(args.scenario)
     res = _load_result(args.result)
     check_result_matches(sc, res)
-
+    sc = _margin_scenario(sc, res, args.epsilon)
     rep = verify(sc, res)
     if args.json:
         from .jsonio import to_jsonable
@@ -209,6 +211,7 @@ def cmd_smooth(args) -> int:
     sc = _load_scenario(args.scenario)
     res = _load_result(args.result)
     check_result_matches(sc, res)
+    sc = _margin_scenario(sc, res, None)
     opts = dict(parse_param(p) for p in (args.param or []))
     if args.mode is not None:
         opts["mode"] = args.mode
@@ -234,6 +237,76 @@ def cmd_smooth(args) -> int:
         line += f" ({_one_line(sm.message)})"
     _out(f"{line} -> {'(standard output)' if str(out) == STDIO else out}")
     return EXIT_OK if rep is not None and rep.success else EXIT_FAIL
+
+
+def _margin_scenario(sc, res, override):
+    """The scenario with the margin to judge ``res`` by: ``override`` (``--epsilon``) when given, else
+    the epsilon the result was planned with (``metrics["epsilon"]``, e.g. from ``solve --epsilon``),
+    else the scenario's; a line on stderr (with ``--verbose``) when it differs from the scenario's."""
+    from .result import planned_epsilon
+
+    eps = planned_epsilon(res, sc.epsilon) if override is None else override
+    out = sc.with_epsilon(eps)
+    if out.epsilon != sc.epsilon:
+        _info(f"epsilon {out.epsilon:g} m ({'--epsilon' if override is not None else 'planned, from the result'}; "
+              f"the scenario says {sc.epsilon:g} m)")
+    return out
+
+
+def cmd_simulate(args) -> int:
+    from .result import Status, check_result_matches
+    from .simulate import Disturbance, SimOptions, find_max_disturbance, runs_document, save_runs, simulate
+
+    out = _check_output(args.output, stdout=True)
+    _RUN["data_on_stdout"] = str(out) == STDIO
+    if args.disturbance is None and not args.find_max:
+        raise CLIError("give --disturbance D (metres) or --find-max")
+    sc = _load_scenario(args.scenario)
+    res = _load_result(args.result)
+    check_result_matches(sc, res)
+    if res.status != Status.SOLVED:
+        raise CLIError(f"result: status is {res.status.value!r}, not 'solved': there is no plan to execute")
+    sc = _margin_scenario(sc, res, args.epsilon)
+    extra = dict(parse_param(p) for p in (args.param or []))
+    known = {"kx", "ky", "ktheta", "kp", "settle"}
+    for k in extra:
+        if k not in known:
+            raise CLIError(f"--param {k}: unknown (known: {', '.join(sorted(known))})")
+    opt = SimOptions(runs=args.runs, seed=args.seed, substeps=args.substeps, keep_trajectories=args.keep_trajectories,
+                     confidence=args.confidence, **extra)
+    fixed = {k: v for k, v in (("position", args.position_error), ("speed", args.speed_noise),
+                               ("turn", args.turn_noise), ("jitter", args.start_jitter)) if v is not None}
+    fm = None
+    if args.find_max:
+        lo, hi = args.bracket
+        fm = find_max_disturbance(sc, res, opt, fixed=fixed, tau=args.tau, target=args.target, bracket=(lo, hi),
+                                  tol=args.tol)
+    d = args.disturbance if args.disturbance is not None else fm["max_disturbance"]
+    dist = Disturbance.scaled(d, tau=args.tau, **fixed)
+    runs = simulate(sc, res, dist, opt)
+    runs.find_max = fm
+    name = "-" if str(args.result) == STDIO else str(args.result)
+    doc = runs_document(runs, sc, res, result_name=name)
+    if str(out) == STDIO:
+        sys.stdout.write(json.dumps(doc) + "\n")
+        sys.stdout.flush()
+    else:
+        save_runs(doc, out)
+    s = runs.summary
+    ok, cf = s["success"], s["collision_free"]
+    te = s["tracking_error"]
+    line = (f"simulated: {sc.name} by {res.planner}, {opt.runs} runs at disturbance {d:g} m: success "
+            f"{ok['p']:.3f} [{ok['ci'][0]:.3f}, {ok['ci'][1]:.3f}], collision-free {cf['p']:.3f}, margin "
+            f"{sc.epsilon:g} m kept {s['margin_kept']['p']:.3f}, tracking error p95 {te.get('p95', 0.0):.3g} m, "
+            f"max {s['max_tracking_error'].get('max', 0.0):.3g} m")
+    _out(line)
+    if fm is not None:
+        q = "at least " if fm["at_least"] else ""
+        why = " (fails already at the bracket's low end)" if fm["fails_at_lo"] else ""
+        _out(f"largest disturbance with >= {100 * fm['target']:g} % collision-free runs: {q}"
+             f"{fm['max_disturbance']:.4g} m{why} ({len(fm['probes'])} probes of {opt.runs} runs)")
+    _out(f"-> {'(standard output)' if str(out) == STDIO else out}")
+    return EXIT_OK
 
 
 def cmd_validate(args) -> int:
@@ -439,6 +512,8 @@ exit codes: 0 solved (and verified with --verify), 1 not solved, 2 bad input""",
     p.add_argument("--verify", action="store_true", help="also run the independent verifier on a solved plan")
     p.add_argument("--smooth", action="store_true",
                    help="smooth the plan (planner NAME+smooth; stage options as --param smooth.KEY=VALUE)")
+    p.add_argument("--epsilon", type=float, default=None, metavar="E",
+                   help="plan with margin E m instead of the scenario's epsilon (recorded in metrics.epsilon)")
     p.add_argument("-o", "--output", required=True, metavar="RESULT",
                    help="result file to write (JSON; - for standard output)")
 
@@ -464,6 +539,8 @@ exit codes: 0 verified success, 1 a check failed, 2 unreadable input""", par)
     p.add_argument("scenario", metavar="SCENARIO", help="scenario file (- for standard input)")
     p.add_argument("result", metavar="RESULT", help="result file (- for standard input)")
     p.add_argument("--json", action="store_true", help="print the full report as JSON")
+    p.add_argument("--epsilon", type=float, default=None, metavar="E",
+                   help="judge with margin E m (default: the result's metrics.epsilon, else the scenario's)")
 
     p = _sub(subs, "smooth", cmd_smooth, "smooth a result (CasADi, IPOPT) and write it",
              "Smooth RESULT for SCENARIO: unicycle trajectories under each robot's limits, shorter and\n"
@@ -486,6 +563,46 @@ exit codes: 0 the written result is verified (smoothed, or the input kept), 1 no
     p.add_argument("--time-limit", type=float, default=None, metavar="S",
                    help="seconds for the stage (default 60)")
     p.add_argument("--param", action="append", metavar="KEY=VALUE", help="stage option (repeatable)")
+
+    p = _sub(subs, "simulate", cmd_simulate, "execute a plan many times under disturbances (Monte Carlo)",
+             "Execute RESULT's plan --runs times: every robot tracks its trajectory (unicycles: Kanayama et al.\n"
+             "1990; single integrators: proportional) at dt/--substeps within its bounds, under bounded noise\n"
+             "on the commanded speed and turn rate, a position-estimate error and a start-time jitter, all set\n"
+             "by one bound D (metres: D m, D m/s, D rad/s, D s; each can be set apart). Writes the runs\n"
+             "(stlplan.simruns/1, docs/SIMULATE.md): per run the clearances, collision, margin, goals,\n"
+             "robustness; over runs the success probability with a Wilson interval and the tracking error.",
+             """examples:
+  stlplan simulate s.json r.json --runs 200 --disturbance 0.05 --seed 0 -o runs.json
+  stlplan simulate s.json r.json --find-max -o runs.json     largest D with >= 99 % collision-free runs
+  stlplan simulate s.json r.json --disturbance 0.1 --start-jitter 0 --param kx=3 -o runs.json
+
+The margin judged is the plan's (metrics.epsilon from `solve --epsilon`), else the scenario's; --epsilon
+overrides it. exit codes: 0 written, 2 bad input""", par)
+    p.add_argument("scenario", metavar="SCENARIO", help="scenario file (- for standard input)")
+    p.add_argument("result", metavar="RESULT", help="solved result file (- for standard input)")
+    p.add_argument("-o", "--output", required=True, metavar="RUNS", help="runs file to write (JSON; - for standard output)")
+    p.add_argument("--runs", type=int, default=200, metavar="N", help="Monte-Carlo runs (default 200)")
+    p.add_argument("--disturbance", type=float, default=None, metavar="D",
+                   help="disturbance bound in metres; scales the four bounds below (1 m/s, 1 rad/s, 1 s per m)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the disturbance draws (default 0)")
+    p.add_argument("--position-error", type=float, default=None, metavar="M", help="position-estimate error bound, m (default D)")
+    p.add_argument("--speed-noise", type=float, default=None, metavar="V", help="speed-command noise bound, m/s (default D)")
+    p.add_argument("--turn-noise", type=float, default=None, metavar="W", help="turn-rate noise bound, rad/s (default D)")
+    p.add_argument("--start-jitter", type=float, default=None, metavar="S", help="start-time jitter bound, s (default D)")
+    p.add_argument("--tau", type=float, default=0.5, metavar="S", help="knot spacing of the noises, s (default 0.5)")
+    p.add_argument("--substeps", type=int, default=5, metavar="K", help="fine steps per dt (default 5)")
+    p.add_argument("--keep-trajectories", type=int, default=20, metavar="K",
+                   help="runs that carry their executed positions, at dt (default 20)")
+    p.add_argument("--confidence", type=float, default=0.95, help="Wilson interval level (default 0.95)")
+    p.add_argument("--epsilon", type=float, default=None, metavar="E", help="margin to judge, m (default: the plan's)")
+    p.add_argument("--find-max", action="store_true",
+                   help="bisect for the largest D with >= --target collision-free runs (each probe: --runs runs)")
+    p.add_argument("--target", type=float, default=0.99, help="collision-free fraction for --find-max (default 0.99)")
+    p.add_argument("--bracket", type=float, nargs=2, default=(0.0, 1.0), metavar=("LO", "HI"),
+                   help="--find-max search interval, m (default 0 1)")
+    p.add_argument("--tol", type=float, default=0.005, metavar="M", help="--find-max tolerance, m (default 0.005)")
+    p.add_argument("--param", action="append", metavar="KEY=VALUE",
+                   help="controller option: kx (1/s), ky (1/m^2), ktheta (1/m), kp (1/s), settle (s)")
 
     p = _sub(subs, "validate", cmd_validate, "check a scenario file",
              "Load SCENARIO with every field and geometric check; print `ok: NAME (N robots, M obstacles)`.",

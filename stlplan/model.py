@@ -211,6 +211,21 @@ class Scenario:
         """A copy with another list of robots (e.g. one robot alone)."""
         return replace(self, robots=tuple(robots))
 
+    def with_epsilon(self, epsilon: float) -> "Scenario":
+        """A copy with another robustness margin ``epsilon`` (m, >= 0): the one place where
+        ``stlplan solve --epsilon`` (and a result's recorded ``metrics["epsilon"]``) overrides the
+        scenario's, so that every planner, the verifier and ``simulate`` see the same margin.
+
+        Raises
+        ------
+        ParameterError
+            ``epsilon`` is not a finite number >= 0.
+        """
+        if isinstance(epsilon, bool) or not isinstance(epsilon, (int, float, np.integer, np.floating)) \
+                or not np.isfinite(epsilon) or epsilon < 0:
+            raise ParameterError(f"epsilon: must be a number of metres >= 0, got {epsilon!r}")
+        return replace(self, epsilon=float(epsilon))
+
     def as_single_integrators(self, norm: str = "2") -> "Scenario":
         """A copy whose robots are single integrators with their own ``v_max`` (``norm`` ``"2"`` or
         ``"inf"``): the model the ST-GCS and MILP baselines plan, used to compare them with the

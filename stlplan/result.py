@@ -19,7 +19,7 @@ import numpy as np
 from .errors import ParameterError, ResultError
 
 __all__ = ["FORMAT", "Status", "Trajectory", "Result", "result_from_dict", "load_result", "save_result",
-           "check_result_matches"]
+           "check_result_matches", "planned_epsilon"]
 
 FORMAT = "stlplan.result/1"
 
@@ -135,6 +135,16 @@ class Result:
             "runtime_s": self.runtime_s, "trajectories": [tr.to_dict() for tr in self.trajectories],
             "metrics": self.metrics, "stats": self.stats,
         })
+
+
+def planned_epsilon(result: Result, default: float) -> float:
+    """The margin ``epsilon`` (m) a result was planned with: its ``metrics["epsilon"]`` (every solved
+    result records it, ``stlplan solve --epsilon`` sets it), else ``default`` (the scenario's, for a
+    result written before the field existed or by another tool)."""
+    v = result.metrics.get("epsilon") if isinstance(result.metrics, dict) else None
+    if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v >= 0:
+        return float(v)
+    return float(default)
 
 
 def check_result_matches(scenario, result: Result) -> None:

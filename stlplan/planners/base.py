@@ -311,6 +311,7 @@ def finish_result(scenario: Scenario, res: Result) -> Result:
     """
     before = dict(res.metrics)
     res.metrics.update(trajectory_metrics(scenario, res.trajectories))
+    res.metrics["epsilon"] = float(scenario.epsilon)  # the margin planned with (``solve --epsilon``)
     try:
         from ..mission import mission_robustness
 
