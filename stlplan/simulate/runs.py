@@ -177,7 +177,7 @@ def find_max_disturbance(scenario: Scenario, result: Result, options: SimOptions
     if not passes(lo):
         out.update(max_disturbance=lo, fails_at_lo=True, probes=probes)
         return out
-    while hi - lo > tol:
+    while hi - lo > tol * (1 + 1e-9):  # (binary fractions: 0.6 - 0.56 is a hair above 0.04)
         mid = 0.5 * (lo + hi)
         if passes(mid):
             lo = mid

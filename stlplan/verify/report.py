@@ -135,6 +135,7 @@ class Report:
             "arrival_time": {k: f(v) for k, v in self.arrival_time.items()},
             "failed_checks": self.failed_checks(),
             "problems": list(self.problems),
+            "epsilon": float(self.epsilon),
         }
 
     def summary_lines(self) -> list[str]:
