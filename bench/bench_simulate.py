@@ -12,7 +12,7 @@ Stages (each resumable; results appended as JSON lines, finished items skipped):
     Every verified plan is executed ``--runs`` times (:func:`stlplan.simulate.simulate`, seed 0,
     default options) at each disturbance bound of ``--grid`` and the largest bound with >= 99 %
     collision-free runs is bisected (:func:`stlplan.simulate.find_max_disturbance`, bracket
-    [0, 0.64] m, tolerance 0.01 m, ``--runs`` runs per probe); one line per plan in
+    [0, 0.64] m, tolerance 0.01 m, 7 probes a round: two rounds, ``--runs`` runs per probe); one line per plan in
     ``DATA/sim.jsonl``.
 ``report``
     The figure (success and collision-free probability against the bound, per planner and planned
@@ -45,7 +45,7 @@ DATA = ROOT / "bench" / "data" / "simulate"
 ENVS = ["empty", "cross-hall", "forest", "bugtrap"]
 BASE = ["stlcbot", "ppcbot"]
 EPS = [0.0, 0.05, 0.1]
-GRID = [0.0, 0.025, 0.05, 0.1, 0.15, 0.2, 0.3]
+GRID = [0.0, 0.025, 0.05, 0.075, 0.1, 0.15, 0.2, 0.3]
 
 
 def _seeds(text: str) -> list[int]:
@@ -109,7 +109,7 @@ def _done(path: Path) -> set[str]:
 
 def stage_sim(args) -> None:
     from stlplan.result import Status, load_result
-    from stlplan.simulate import Disturbance, SimOptions, find_max_disturbance, simulate
+    from stlplan.simulate import Disturbance, SimOptions, find_max_disturbance, simulate_many
     from stlplan.verify import verify
 
     out = DATA / "sim.jsonl"
@@ -134,13 +134,14 @@ def stage_sim(args) -> None:
                 if rep.success:
                     t0 = time.perf_counter()
                     curve = []
-                    for d in args.grid:
-                        s = simulate(sc, res, Disturbance.scaled(d), opt, robustness=False).summary
+                    for d, r in zip(args.grid, simulate_many(sc, res, [Disturbance.scaled(d) for d in args.grid], opt,
+                                                             robustness=False)):
+                        s = r.summary
                         curve.append({"d": d, "success": s["success"]["p"], "collision_free": s["collision_free"]["p"],
                                       "margin_kept": s["margin_kept"]["p"],
                                       "err_p95": s["tracking_error"].get("p95"),
                                       "err_max": s["max_tracking_error"].get("max")})
-                    fm = find_max_disturbance(sc, res, opt, bracket=(0.0, 0.64), tol=0.01)
+                    fm = find_max_disturbance(sc, res, opt, bracket=(0.0, 0.64), tol=0.01, per_round=7)
                     rec.update(curve=curve, max_disturbance=fm["max_disturbance"], at_least=fm["at_least"],
                                fails_at_lo=fm["fails_at_lo"], probes=fm["probes"], sim_s=time.perf_counter() - t0)
             with out.open("a") as f:

@@ -270,6 +270,63 @@ class World:
             out = np.minimum(out, d - size)
         return out
 
+    def capped_clearance(self, P, shape: str, size: float, cap: float, *, cell: float = 2.0) -> np.ndarray:
+        """``clearance(P, shape, size, cap=cap)`` (bounds and static obstacles, clipped at ``cap``),
+        for many points in maps with many obstacles: (N,).
+
+        The obstacles are bucketed once per ``(cap + size, cell)`` on a grid of square cells
+        (``cell`` m) over the bounds, each cell keeping the boxes and discs whose bounding box lies
+        within ``cap + size`` of it (inf-norm gap, which no norm's distance undercuts); each point is
+        checked against its cell's obstacles only, in one compiled call per cell. The values are
+        those of :meth:`clearance`: an obstacle left out is farther than the cap. Polygons take
+        :meth:`clearance`'s path (all of them).
+        """
+        P = np.ascontiguousarray(P, dtype=float).reshape(-1, 2)
+        cap, size = float(cap), float(size)
+        if not len(P):
+            return np.empty(0)
+        key = (round(cap + size, 12), float(cell))
+        index = self.__dict__.setdefault("_cells", {}).get(key)
+        b = self.bounds
+        if index is None:
+            reach = cap + size
+            nx = max(1, int(math.ceil((b[2] - b[0]) / cell)))
+            ny = max(1, int(math.ceil((b[3] - b[1]) / cell)))
+            cx0 = b[0] + cell * np.arange(nx)
+            cy0 = b[1] + cell * np.arange(ny)
+            circ_lo, circ_hi = self.circ_c - self.circ_r[:, None], self.circ_c + self.circ_r[:, None]
+
+            def near(lo, hi, x0, y0):
+                gap = np.maximum(np.maximum(lo[:, 0] - (x0 + cell), x0 - hi[:, 0]),
+                                 np.maximum(lo[:, 1] - (y0 + cell), y0 - hi[:, 1]))
+                return np.flatnonzero(gap <= reach)
+
+            cells = [[(near(self.box_lo, self.box_hi, x0, y0), near(circ_lo, circ_hi, x0, y0)) for y0 in cy0]
+                     for x0 in cx0]
+            index = self._cells[key] = (nx, ny, cells)
+        nx, ny, cells = index
+        ix = np.clip(((P[:, 0] - b[0]) // cell).astype(np.int64), 0, nx - 1)
+        iy = np.clip(((P[:, 1] - b[1]) // cell).astype(np.int64), 0, ny - 1)
+        flat = ix * ny + iy
+        order = np.argsort(flat, kind="stable")
+        fs = flat[order]
+        cuts = np.flatnonzero(np.diff(fs)) + 1
+        out = np.empty(len(P))
+        isbox = shape == "box"
+        for part in np.split(order, cuts):
+            f = int(flat[part[0]])
+            bi, ci = cells[f // ny][f % ny]
+            out[part] = kernels.static_clearance(
+                np.ascontiguousarray(P[part]), np.ascontiguousarray(self.box_lo[bi]),
+                np.ascontiguousarray(self.box_hi[bi]), np.ascontiguousarray(self.circ_c[ci]),
+                np.ascontiguousarray(self.circ_r[ci]), isbox, size, self.bounds, cap)
+        if self.polys:
+            m = _near_filter(P, cap + size)(self.poly_lo, self.poly_hi)
+            D = self._polygon_distances(P, "inf" if isbox else "2", m)
+            if D.shape[1]:
+                out = np.minimum(out, D.min(axis=1) - size)
+        return np.minimum(out, cap)
+
     def clearance(self, P, shape: str, size: float, t=None, *, cap: float | None = None,
                   step: float = 0.0, bounds: bool = True) -> np.ndarray:
         """Min of bounds, static and (when ``t`` is given) dynamic clearance: (N,).

@@ -27,8 +27,9 @@ Examples
 
 from .execute import Execution, execute
 from .options import Disturbance, SimOptions
-from .runs import FORMAT, SimRuns, find_max_disturbance, runs_document, save_runs, scenario_hash, simulate
+from .runs import (FORMAT, SimRuns, find_max_disturbance, runs_document, save_runs, scenario_hash, simulate,
+                   simulate_many)
 from .stats import proportion, quantiles, wilson_interval
 
-__all__ = ["Disturbance", "SimOptions", "Execution", "execute", "SimRuns", "simulate", "find_max_disturbance",
+__all__ = ["Disturbance", "SimOptions", "Execution", "execute", "SimRuns", "simulate", "simulate_many", "find_max_disturbance",
            "runs_document", "save_runs", "scenario_hash", "FORMAT", "wilson_interval", "proportion", "quantiles"]

@@ -17,7 +17,7 @@ from .execute import Execution, execute
 from .options import Disturbance, SimOptions
 from .stats import proportion, quantiles
 
-__all__ = ["FORMAT", "SimRuns", "simulate", "find_max_disturbance", "scenario_hash", "runs_document",
+__all__ = ["FORMAT", "SimRuns", "simulate", "simulate_many", "find_max_disturbance", "scenario_hash", "runs_document",
            "save_runs"]
 
 FORMAT = "stlplan.simruns/1"
@@ -88,17 +88,30 @@ def simulate(scenario: Scenario, result: Result, disturbance: Disturbance, optio
         (not collided and all reached), ``max_tracking_error`` (m), ``robustness``. ``summary``:
         proportions with Wilson intervals and quantiles (see docs/SIMULATE.md).
     """
+    if not isinstance(disturbance, Disturbance):
+        raise ParameterError(f"disturbance: must be a Disturbance, got {type(disturbance).__name__}")
+    return simulate_many(scenario, result, [disturbance], options, robustness=robustness)[0]
+
+
+def simulate_many(scenario: Scenario, result: Result, disturbances, options: SimOptions | None = None, *,
+                  robustness: bool = True) -> list[SimRuns]:
+    """:func:`simulate` at several disturbance levels (one ``tau``) in one vectorized loop, each level
+    with the same draws (as separate calls with the same seed would have): a list of SimRuns."""
     opt = options or SimOptions()
     if not isinstance(scenario, Scenario):
         raise ParameterError(f"scenario: must be a stlplan Scenario, got {type(scenario).__name__}")
     if not isinstance(result, Result):
         raise ParameterError(f"result: must be a stlplan Result, got {type(result).__name__}")
-    if not isinstance(disturbance, Disturbance):
-        raise ParameterError(f"disturbance: must be a Disturbance, got {type(disturbance).__name__}")
     if not isinstance(opt, SimOptions):
         raise ParameterError(f"options: must be SimOptions, got {type(opt).__name__}")
+    levels = list(disturbances)
+    ex_all = execute(scenario, result, levels, opt)
+    return [_judge(scenario, ex_all.runs(i * opt.runs, (i + 1) * opt.runs), d, opt, robustness)
+            for i, d in enumerate(levels)]
+
+
+def _judge(scenario: Scenario, ex: Execution, disturbance: Disturbance, opt: SimOptions, robustness: bool) -> SimRuns:
     eps = float(scenario.epsilon)
-    ex = execute(scenario, result, disturbance, opt)
     collided = (ex.pair_min <= 0) | (ex.obstacle_min <= 0)
     kept = (ex.pair_min > 2 * eps) & (ex.obstacle_min > eps)
     all_reached = ex.reached.all(axis=1)
@@ -134,55 +147,62 @@ def simulate(scenario: Scenario, result: Result, disturbance: Disturbance, optio
 
 def find_max_disturbance(scenario: Scenario, result: Result, options: SimOptions | None = None, *,
                          fixed: dict | None = None, tau: float = 0.5, target: float = 0.99,
-                         bracket: tuple[float, float] = (0.0, 1.0), tol: float = 0.005) -> dict:
+                         bracket: tuple[float, float] = (0.0, 1.0), tol: float = 0.005,
+                         per_round: int = 1) -> dict:
     """The largest scalar bound ``D`` (m, :meth:`Disturbance.scaled`) at which at least ``target`` of
-    the runs stay collision-free, by bisection.
+    the runs stay collision-free, by bisection (or its k-ary form).
 
     Every probe runs ``options.runs`` executions with the same seed (common random numbers: a probe
-    scales the same unit draws), so the collision-free fraction is a step function of ``D`` per
-    run, and the bisection compares probes on equal footing. ``bracket = (lo, hi)``: when ``hi``
-    passes the answer is ``hi`` with ``"at_least": true``; when ``lo`` fails, ``lo`` with
-    ``"fails_at_lo": true``. Otherwise the interval ``[lo, hi]`` (lo passes, hi fails) is halved
-    until ``hi - lo <= tol`` and ``lo`` is returned. The criterion is the observed fraction, not a
-    confidence bound (200 runs at 99 %: at most 2 runs with a collision).
+    scales the same unit draws), so probes compare on equal footing. ``bracket = (lo, hi)``: when
+    ``hi`` passes the answer is ``hi`` with ``"at_least": true``; when ``lo`` fails, ``lo`` with
+    ``"fails_at_lo": true``. Otherwise ``[lo, hi]`` (lo passes, hi fails) shrinks until ``hi - lo
+    <= tol`` and ``lo`` is returned: each round probes ``per_round`` evenly spaced interior points
+    at once (one vectorized loop, :func:`simulate_many`; 1: bisection; 7: the interval shrinks
+    eightfold a round) and keeps the first failing point and the one before it. The criterion is
+    the observed fraction, not a confidence bound (200 runs at 99 %: at most 2 runs with a collision).
 
     Returns
     -------
     dict
-        ``max_disturbance``, ``target``, ``bracket``, ``tol``, ``runs_per_probe``, ``at_least``,
-        ``fails_at_lo``, ``probes``: ``[[D, collision-free fraction], ...]`` in the order run.
+        ``max_disturbance``, ``first_failing`` (when bracketed), ``target``, ``bracket``, ``tol``,
+        ``runs_per_probe``, ``per_round``, ``at_least``, ``fails_at_lo``, ``probes``:
+        ``[[D, collision-free fraction], ...]`` in the order run.
     """
     opt = options or SimOptions()
     fixed = dict(fixed or {})
     lo, hi = (float(bracket[0]), float(bracket[1]))
     if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo < hi):
         raise ParameterError(f"bracket: must be 0 <= lo < hi, got {bracket!r}")
-    if not tol > 0:
+    if not (isinstance(tol, (int, float)) and tol > 0):
         raise ParameterError(f"tol: must be > 0, got {tol!r}")
-    if not 0 < target <= 1:
+    if not (isinstance(target, (int, float)) and 0 < target <= 1):
         raise ParameterError(f"target: must be in (0, 1], got {target!r}")
+    if isinstance(per_round, bool) or not isinstance(per_round, int) or per_round < 1:
+        raise ParameterError(f"per_round: must be an integer >= 1, got {per_round!r}")
     probes = []
 
-    def passes(d: float) -> bool:
-        runs = simulate(scenario, result, Disturbance.scaled(d, tau=tau, **fixed), opt, robustness=False)
-        frac = runs.summary["collision_free"]["p"]
-        probes.append([d, frac])
-        return frac >= target
+    def passing(ds) -> list[bool]:
+        runs = simulate_many(scenario, result, [Disturbance.scaled(d, tau=tau, **fixed) for d in ds], opt,
+                             robustness=False)
+        fr = [r.summary["collision_free"]["p"] for r in runs]
+        probes.extend([d, f] for d, f in zip(ds, fr))
+        return [f >= target for f in fr]
 
-    out = {"target": target, "bracket": [lo, hi], "tol": tol, "runs_per_probe": opt.runs, "fixed": fixed,
-           "at_least": False, "fails_at_lo": False}
-    if passes(hi):
+    out = {"target": target, "bracket": [lo, hi], "tol": tol, "runs_per_probe": opt.runs, "per_round": per_round,
+           "fixed": fixed, "at_least": False, "fails_at_lo": False}
+    ok_hi, ok_lo = passing([hi, lo])
+    if ok_hi:
         out.update(max_disturbance=hi, at_least=True, probes=probes)
         return out
-    if not passes(lo):
+    if not ok_lo:
         out.update(max_disturbance=lo, fails_at_lo=True, probes=probes)
         return out
     while hi - lo > tol * (1 + 1e-9):  # (binary fractions: 0.6 - 0.56 is a hair above 0.04)
-        mid = 0.5 * (lo + hi)
-        if passes(mid):
-            lo = mid
-        else:
-            hi = mid
+        m = max(1, min(per_round, math.ceil((hi - lo) / tol - 1e-9) - 1))
+        ds = [lo + (hi - lo) * (i + 1) / (m + 1) for i in range(m)]
+        ok = passing(ds)
+        first = next((i for i, o in enumerate(ok) if not o), m)
+        lo, hi = (ds[first - 1] if first > 0 else lo), (ds[first] if first < m else hi)
     out.update(max_disturbance=lo, first_failing=hi, probes=probes)
     return out
 
