@@ -10,9 +10,10 @@ Stages (each resumable; results appended as JSON lines, finished items skipped):
     (what ``NAME+smooth`` does after the same solve), cached too. A rerun does not replan.
 ``sim``
     Every verified plan is executed ``--runs`` times (:func:`stlplan.simulate.simulate`, seed 0,
-    default options) at each disturbance bound of ``--grid`` and the largest bound with >= 99 %
+    default options) and the largest disturbance bound with >= 99 %
     collision-free runs is bisected (:func:`stlplan.simulate.find_max_disturbance`, bracket
-    [0, 0.64] m, tolerance 0.01 m, 7 probes a round: two rounds, ``--runs`` runs per probe); one line per plan in
+    [0, 0.4] m, tolerance 0.01 m, 7 probes a round: two rounds, ``--runs`` runs per probe; the first
+    round's probes, 0 to 0.4 m in steps of 0.05 m, are the curve); one line per plan in
     ``DATA/sim.jsonl``.
 ``report``
     The figure (success and collision-free probability against the bound, per planner and planned
@@ -45,7 +46,6 @@ DATA = ROOT / "bench" / "data" / "simulate"
 ENVS = ["empty", "cross-hall", "forest", "bugtrap"]
 BASE = ["stlcbot", "ppcbot"]
 EPS = [0.0, 0.05, 0.1]
-GRID = [0.0, 0.025, 0.05, 0.075, 0.1, 0.15, 0.2, 0.3]
 
 
 def _seeds(text: str) -> list[int]:
@@ -133,15 +133,9 @@ def stage_sim(args) -> None:
                            kept_input=res.stats.get("smooth", {}).get("kept_input") if "+smooth" in planner else None)
                 if rep.success:
                     t0 = time.perf_counter()
-                    curve = []
-                    for d, r in zip(args.grid, simulate_many(sc, res, [Disturbance.scaled(d) for d in args.grid], opt,
-                                                             robustness=False)):
-                        s = r.summary
-                        curve.append({"d": d, "success": s["success"]["p"], "collision_free": s["collision_free"]["p"],
-                                      "margin_kept": s["margin_kept"]["p"],
-                                      "err_p95": s["tracking_error"].get("p95"),
-                                      "err_max": s["max_tracking_error"].get("max")})
-                    fm = find_max_disturbance(sc, res, opt, bracket=(0.0, 0.64), tol=0.01, per_round=7)
+                    # the first round's 9 probes (0, 0.05, ..., 0.4 m) are the curve; the second refines
+                    fm = find_max_disturbance(sc, res, opt, bracket=(0.0, 0.4), tol=0.01, per_round=7)
+                    curve = fm["levels"][:9]
                     rec.update(curve=curve, max_disturbance=fm["max_disturbance"], at_least=fm["at_least"],
                                fails_at_lo=fm["fails_at_lo"], probes=fm["probes"], sim_s=time.perf_counter() - t0)
             with out.open("a") as f:
@@ -268,7 +262,6 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", default="0-2")
     ap.add_argument("--planners", default=",".join(BASE))
     ap.add_argument("--eps", default=",".join(map(str, EPS)))
-    ap.add_argument("--grid", default=",".join(map(str, GRID)))
     ap.add_argument("--runs", type=int, default=200)
     ap.add_argument("--time-limit", type=float, default=60.0)
     ap.add_argument("--substeps", default="5")
@@ -278,7 +271,6 @@ def main(argv=None) -> int:
     args.seeds = _seeds(args.seeds)
     args.planners = args.planners.split(",")
     args.eps = [float(x) for x in args.eps.split(",")]
-    args.grid = [float(x) for x in args.grid.split(",")]
     args.substeps = [int(x) for x in args.substeps.split(",")]
     {"plan": stage_plan, "sim": stage_sim, "report": stage_report, "timing": stage_timing}[args.stage](args)
     return 0

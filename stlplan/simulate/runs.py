@@ -158,7 +158,8 @@ def find_max_disturbance(scenario: Scenario, result: Result, options: SimOptions
     ``"fails_at_lo": true``. Otherwise ``[lo, hi]`` (lo passes, hi fails) shrinks until ``hi - lo
     <= tol`` and ``lo`` is returned: each round probes ``per_round`` evenly spaced interior points
     at once (one vectorized loop, :func:`simulate_many`; 1: bisection; 7: the interval shrinks
-    eightfold a round) and keeps the first failing point and the one before it. The criterion is
+    eightfold a round) and keeps the first failing point and the one before it (the first round
+    probes both ends with its interior points). The criterion is
     the observed fraction, not a confidence bound (200 runs at 99 %: at most 2 runs with a collision).
 
     Returns
@@ -166,7 +167,8 @@ def find_max_disturbance(scenario: Scenario, result: Result, options: SimOptions
     dict
         ``max_disturbance``, ``first_failing`` (when bracketed), ``target``, ``bracket``, ``tol``,
         ``runs_per_probe``, ``per_round``, ``at_least``, ``fails_at_lo``, ``probes``:
-        ``[[D, collision-free fraction], ...]`` in the order run.
+        ``[[D, collision-free fraction], ...]`` in the order run, ``levels``: per probe also the
+        success and margin-kept fractions and the tracking error (p95 of the samples, largest).
     """
     opt = options or SimOptions()
     fixed = dict(fixed or {})
@@ -179,24 +181,37 @@ def find_max_disturbance(scenario: Scenario, result: Result, options: SimOptions
         raise ParameterError(f"target: must be in (0, 1], got {target!r}")
     if isinstance(per_round, bool) or not isinstance(per_round, int) or per_round < 1:
         raise ParameterError(f"per_round: must be an integer >= 1, got {per_round!r}")
-    probes = []
+    probes, levels = [], []
 
     def passing(ds) -> list[bool]:
         runs = simulate_many(scenario, result, [Disturbance.scaled(d, tau=tau, **fixed) for d in ds], opt,
                              robustness=False)
         fr = [r.summary["collision_free"]["p"] for r in runs]
         probes.extend([d, f] for d, f in zip(ds, fr))
+        for d, r in zip(ds, runs):
+            s = r.summary
+            levels.append({"d": d, "collision_free": s["collision_free"]["p"], "success": s["success"]["p"],
+                           "margin_kept": s["margin_kept"]["p"], "err_p95": s["tracking_error"].get("p95"),
+                           "err_max": s["max_tracking_error"].get("max")})
         return [f >= target for f in fr]
 
     out = {"target": target, "bracket": [lo, hi], "tol": tol, "runs_per_probe": opt.runs, "per_round": per_round,
            "fixed": fixed, "at_least": False, "fails_at_lo": False}
-    ok_hi, ok_lo = passing([hi, lo])
-    if ok_hi:
+    # the first round: both ends and per_round points between them, in one loop
+    m0 = max(1, min(per_round, math.ceil((hi - lo) / tol - 1e-9) - 1))
+    ds0 = [lo + (hi - lo) * (i + 1) / (m0 + 1) for i in range(m0)]
+    ok0 = passing([lo, *ds0, hi])
+    ok_lo, ok_hi = ok0[0], ok0[-1]
+    out["levels"] = levels
+    if ok_hi and all(ok0):
         out.update(max_disturbance=hi, at_least=True, probes=probes)
         return out
     if not ok_lo:
         out.update(max_disturbance=lo, fails_at_lo=True, probes=probes)
         return out
+    first = next(i for i, o in enumerate(ok0) if not o)
+    grid0 = [lo, *ds0, hi]
+    lo, hi = grid0[first - 1], grid0[first]
     while hi - lo > tol * (1 + 1e-9):  # (binary fractions: 0.6 - 0.56 is a hair above 0.04)
         m = max(1, min(per_round, math.ceil((hi - lo) / tol - 1e-9) - 1))
         ds = [lo + (hi - lo) * (i + 1) / (m + 1) for i in range(m)]
