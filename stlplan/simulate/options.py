@@ -95,7 +95,9 @@ class SimOptions:
     ky : float
         1/m^2, Kanayama's cross-track gain.
     ktheta : float
-        1/m, Kanayama's heading gain (``2 sqrt(ky)``: critically damped cross-track error).
+        1/m, Kanayama's heading gain (``2 sqrt(ky)``: critically damped cross-track error). The
+        defaults (1, 1, 2) track disturbed plans more closely than stiffer gains, which saturate
+        the turn-rate bounds (decision 032).
     kp : float
         1/s, the single integrator's proportional gain.
     settle : float
@@ -111,9 +113,9 @@ class SimOptions:
     runs: int = 200
     seed: int = 0
     substeps: int = 5
-    kx: float = 2.0
-    ky: float = 4.0
-    ktheta: float = 4.0
+    kx: float = 1.0
+    ky: float = 1.0
+    ktheta: float = 2.0
     kp: float = 2.0
     settle: float = 3.0
     keep_trajectories: int = 20
