@@ -144,8 +144,16 @@ def stage_sim(args) -> None:
 
 
 def _load_sim():
+    """The records of ``sim.jsonl``, the first of each key (two workers may both have run one)."""
     p = DATA / "sim.jsonl"
-    return [json.loads(ln) for ln in p.read_text().splitlines() if ln.strip()] if p.exists() else []
+    out, seen = [], set()
+    for ln in (p.read_text().splitlines() if p.exists() else []):
+        if ln.strip():
+            r = json.loads(ln)
+            if r["key"] not in seen:
+                seen.add(r["key"])
+                out.append(r)
+    return out
 
 
 def stage_report(args) -> None:
@@ -242,13 +250,14 @@ def stage_timing(args) -> None:
             print(f"{env}: {res.status.value}")
             continue
         for sub in args.substeps:
-            for rob in (True, False):
-                t0 = time.perf_counter()
+            for rob in (True,):
+                t0, c0 = time.perf_counter(), time.process_time()
                 r = simulate(sc, res, Disturbance.scaled(0.05), SimOptions(runs=200, substeps=sub), robustness=rob)
-                el = time.perf_counter() - t0
+                el, cpu = time.perf_counter() - t0, time.process_time() - c0
                 rec = {"env": env, "substeps": sub, "robustness": rob, "runs": 200, "robots": 12,
-                       "simulated_s": r.summary["simulated_s"], "wall_s": el,
-                       "wall_s_per_60s": el * 60.0 / r.summary["simulated_s"], "load1": os.getloadavg()[0]}
+                       "simulated_s": r.summary["simulated_s"], "wall_s": el, "cpu_s": cpu,
+                       "wall_s_per_60s": el * 60.0 / r.summary["simulated_s"],
+                       "cpu_s_per_60s": cpu * 60.0 / r.summary["simulated_s"], "load1": os.getloadavg()[0]}
                 print(json.dumps(rec), flush=True)
                 with (DATA / "timing.jsonl").open("a") as f:
                     f.write(json.dumps(rec) + "\n")
