@@ -222,3 +222,21 @@ def test_solve_epsilon_is_planned_recorded_and_verified(tmp_path, capsys):
     assert e.count("\n") == 1 and "epsilon: must be a number of metres >= 0" in e
     with pytest.raises(ParameterError, match="epsilon"):
         sc.with_epsilon(float("nan"))
+
+
+def test_moving_obstacles_and_start_times_are_honoured():
+    sc = room(2, dynamic_obstacles=[{"type": "circle", "radius": 0.2,
+                                     "waypoints": [[0.0, [2.0, 3.8]], [8.0, [2.0, 0.2]]]}])
+    sc = sc.with_robots([replace(sc.robots[0], start_time=3.0), sc.robots[1]])
+    res = make_planner("stlcbot").solve(sc, seed=0, time_limit=30)
+    rep = verify(sc, res)
+    assert res.status == Status.SOLVED and rep.success
+    runs = simulate(sc, res, Disturbance(), SimOptions(runs=2), robustness=False)
+    ex = runs.execution
+    want = min(rep.min_clearance["obstacles"], rep.min_clearance["moving"])
+    assert abs(ex.obstacle_min[0] - want) < 3e-3  # the moving obstacle counts, as in the verifier
+    early = ex.t < 3.0 - 1e-9
+    assert np.abs(ex.positions[0, 0, early] - np.array(sc.robots[0].start[:2])).max() < 1e-9  # holds until 3 s
+    # the same plan run 3 s early or late meets the obstacle (or the other robot) in some runs
+    late = simulate(sc, res, Disturbance(jitter=3.0), SimOptions(runs=20), robustness=False)
+    assert late.summary["collision_free"]["p"] < 1.0
