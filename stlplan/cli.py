@@ -280,7 +280,7 @@ def cmd_simulate(args) -> int:
     if args.find_max:
         lo, hi = args.bracket
         fm = find_max_disturbance(sc, res, opt, fixed=fixed, tau=args.tau, target=args.target, bracket=(lo, hi),
-                                  tol=args.tol)
+                                  tol=args.tol, per_round=args.per_round)
     d = args.disturbance if args.disturbance is not None else fm["max_disturbance"]
     dist = Disturbance.scaled(d, tau=args.tau, **fixed)
     runs = simulate(sc, res, dist, opt)
@@ -299,13 +299,12 @@ def cmd_simulate(args) -> int:
             f"{ok['p']:.3f} [{ok['ci'][0]:.3f}, {ok['ci'][1]:.3f}], collision-free {cf['p']:.3f}, margin "
             f"{sc.epsilon:g} m kept {s['margin_kept']['p']:.3f}, tracking error p95 {te.get('p95', 0.0):.3g} m, "
             f"max {s['max_tracking_error'].get('max', 0.0):.3g} m")
-    _out(line)
     if fm is not None:
         q = "at least " if fm["at_least"] else ""
         why = " (fails already at the bracket's low end)" if fm["fails_at_lo"] else ""
         _out(f"largest disturbance with >= {100 * fm['target']:g} % collision-free runs: {q}"
              f"{fm['max_disturbance']:.4g} m{why} ({len(fm['probes'])} probes of {opt.runs} runs)")
-    _out(f"-> {'(standard output)' if str(out) == STDIO else out}")
+    _out(f"{line} -> {'(standard output)' if str(out) == STDIO else out}")
     return EXIT_OK
 
 
@@ -601,6 +600,8 @@ overrides it. exit codes: 0 written, 2 bad input""", par)
     p.add_argument("--bracket", type=float, nargs=2, default=(0.0, 1.0), metavar=("LO", "HI"),
                    help="--find-max search interval, m (default 0 1)")
     p.add_argument("--tol", type=float, default=0.005, metavar="M", help="--find-max tolerance, m (default 0.005)")
+    p.add_argument("--per-round", type=int, default=1, metavar="K",
+                   help="--find-max probes per round, run in one loop (default 1: bisection; 7: eightfold a round)")
     p.add_argument("--param", action="append", metavar="KEY=VALUE",
                    help="controller option: kx (1/s), ky (1/m^2), ktheta (1/m), kp (1/s), settle (s)")
 
