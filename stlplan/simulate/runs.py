@@ -168,7 +168,9 @@ def find_max_disturbance(scenario: Scenario, result: Result, options: SimOptions
         ``max_disturbance``, ``first_failing`` (when bracketed), ``target``, ``bracket``, ``tol``,
         ``runs_per_probe``, ``per_round``, ``at_least``, ``fails_at_lo``, ``probes``:
         ``[[D, collision-free fraction], ...]`` in the order run, ``levels``: per probe also the
-        success and margin-kept fractions and the tracking error (p95 of the samples, largest).
+        success and margin-kept fractions, the tracking error (p95 of the samples, largest), and
+        how many runs stayed within epsilon of the plan (``within_eps``) and collided all the same
+        (``within_eps_collided``).
     """
     opt = options or SimOptions()
     fixed = dict(fixed or {})
@@ -190,9 +192,12 @@ def find_max_disturbance(scenario: Scenario, result: Result, options: SimOptions
         probes.extend([d, f] for d, f in zip(ds, fr))
         for d, r in zip(ds, runs):
             s = r.summary
+            # the paper's claim run by run: a run whose robots all stayed within epsilon of the plan
+            within = [rec for rec in r.records if rec["max_tracking_error"] <= r.epsilon]
             levels.append({"d": d, "collision_free": s["collision_free"]["p"], "success": s["success"]["p"],
                            "margin_kept": s["margin_kept"]["p"], "err_p95": s["tracking_error"].get("p95"),
-                           "err_max": s["max_tracking_error"].get("max")})
+                           "err_max": s["max_tracking_error"].get("max"), "within_eps": len(within),
+                           "within_eps_collided": sum(rec["collided"] for rec in within)})
         return [f >= target for f in fr]
 
     out = {"target": target, "bracket": [lo, hi], "tol": tol, "runs_per_probe": opt.runs, "per_round": per_round,
