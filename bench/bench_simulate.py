@@ -165,7 +165,7 @@ def stage_report(args) -> None:
     recs = [r for r in _load_sim() if r.get("curve")]
     allrecs = _load_sim()
     planners = [p for p in ("stlcbot", "stlcbot+smooth", "ppcbot", "ppcbot+smooth") if any(r["planner"] == p for r in recs)]
-    fig, axes = plt.subplots(1, len(planners), figsize=(3.2 * len(planners), 3.0), sharey=True, squeeze=False)
+    fig, axes = plt.subplots(1, len(planners), figsize=(3.2 * len(planners), 3.3), sharey=True, squeeze=False)
     colors = {0.0: "tab:red", 0.05: "tab:orange", 0.1: "tab:green"}
     for ax, pl in zip(axes[0], planners):
         for eps in EPS:
@@ -181,14 +181,19 @@ def stage_report(args) -> None:
         ax.set_title(pl, fontsize=9)
         ax.set_xlabel("disturbance bound D [m]")
         ax.grid(alpha=0.3)
-    axes[0][0].set_ylabel("P(collision-free) (solid), P(success) (dotted)")
+    axes[0][0].set_ylabel("P(no collision) solid, P(success) dotted")
+    envs = sorted({r["env"] for r in recs})
+    sizes = sorted({r["n"] for r in recs})
+    seeds = sorted({r["seed"] for r in recs})
+    fig.suptitle(f"{', '.join(envs)}; {', '.join(map(str, sizes))} robots; seeds {', '.join(map(str, seeds))}; "
+                 f"200 runs a point; vertical lines: planned epsilon", fontsize=8)
     axes[0][0].legend(fontsize=7, loc="lower left")
     fig.tight_layout()
     fig.savefig(ROOT / "bench" / "simulate.png", dpi=110)
     # table: per planner and epsilon, the largest tolerated bound (median, range) and the plan's margins
     lines = ["| planner | planned eps [m] | plans (verified / made) | max tolerated D [m]: median (min-max) | "
              "plan robustness [m]: median | plan clearance to robots / 2, obstacles [m]: median | "
-             "P(collision-free) at D = eps: mean | Spearman(D_max, clearance margin) |",
+             "P(collision-free) at D = eps: mean | plans tolerating the whole bracket (D >= 0.4) |",
              "|---|---|---|---|---|---|---|---|"]
     for pl in ("stlcbot", "stlcbot+smooth", "ppcbot", "ppcbot+smooth"):
         for eps in EPS:
@@ -205,11 +210,11 @@ def stage_report(args) -> None:
                                  r["clear_obstacles"] if r["clear_obstacles"] is not None else np.inf) for r in rs])
             at_eps = np.mean([next((c["collision_free"] for c in r["curve"] if abs(c["d"] - eps) < 1e-12), np.nan)
                               for r in rs])
-            rho = _spearman(dm, marg) if len(rs) >= 4 else float("nan")
+            top = sum(bool(r["at_least"]) for r in rs)
             cr = np.median([r["clear_robots"] / 2 for r in rs if r["clear_robots"] is not None])
             co = np.median([r["clear_obstacles"] for r in rs if r["clear_obstacles"] is not None])
             lines.append(f"| {pl} | {eps:g} | {len(rs)} / {len(made)} | {np.median(dm):.3f} ({dm.min():.3f}-{dm.max():.3f}) | "
-                         f"{np.nanmedian(rob):.3f} | {cr:.3f} / {co:.3f} | {at_eps:.3f} | {rho:.2f} |")
+                         f"{np.nanmedian(rob):.3f} | {cr:.3f} / {co:.3f} | {at_eps:.3f} | {top} |")
     per = ["| plan | planned eps | robustness | clearance robots/2, obstacles | max tolerated D | p95 tracking error at D=0.05 |",
            "|---|---|---|---|---|---|"]
     for r in recs:
@@ -217,15 +222,44 @@ def stage_report(args) -> None:
         per.append(f"| {r['key']} | {r['epsilon']:g} | {r['robustness']:.3f} | "
                    f"{(r['clear_robots'] or 0) / 2:.3f}, {r['clear_obstacles'] or 0:.3f} | "
                    f"{'>=' if r['at_least'] else ''}{r['max_disturbance']:.3f} | {e05:.3f} |")
+    # pooled over every simulated plan: rank correlation of the largest tolerated bound with the planned
+    # epsilon, the plan's mission robustness and its clearance margin min(robots / 2, obstacles)
+    if len(recs) >= 4:
+        dm = np.array([r["max_disturbance"] for r in recs])
+        eps = np.array([r["epsilon"] for r in recs])
+        rob = np.array([r["robustness"] for r in recs], float)
+        marg = np.array([min((r["clear_robots"] if r["clear_robots"] is not None else np.inf) / 2,
+                             r["clear_obstacles"] if r["clear_obstacles"] is not None else np.inf) for r in recs])
+        lines.append("")
+        lines.append(f"Spearman rank correlation of the largest tolerated D with, over {len(recs)} plans: planned epsilon "
+                     f"{_spearman(dm, eps):.2f}, plan robustness {_spearman(dm, rob):.2f}, plan clearance margin "
+                     f"min(robots / 2, obstacles) {_spearman(dm, marg):.2f}.")
+        within = [(lv["within_eps"], lv["within_eps_collided"]) for r in recs if r["epsilon"] > 0
+                  for lv in r["curve"] if "within_eps" in lv]
+        if within:
+            n_in = sum(a for a, _ in within)
+            n_col = sum(b for _, b in within)
+            lines.append(f"Runs (plans with epsilon > 0, every probe of the curve) whose robots all stayed within "
+                         f"epsilon of the plan: {n_in}; of them collided: {n_col}.")
     (DATA / "table.md").write_text("\n".join(lines) + "\n")
     (DATA / "per_plan.md").write_text("\n".join(per) + "\n")
     print("\n".join(lines))
     print(f"{len(recs)} plans simulated; per-plan table in {DATA / 'per_plan.md'}")
 
 
+def _ranks(a) -> np.ndarray:
+    """Ranks with ties averaged (many plans share an epsilon or tolerate the whole bracket)."""
+    a = np.asarray(a, float)
+    r = np.empty(len(a))
+    r[np.argsort(a, kind="stable")] = np.arange(len(a))
+    for v in np.unique(a):
+        m = a == v
+        r[m] = r[m].mean()
+    return r
+
+
 def _spearman(a, b) -> float:
-    ra = np.argsort(np.argsort(a)).astype(float)
-    rb = np.argsort(np.argsort(b)).astype(float)
+    ra, rb = _ranks(a), _ranks(b)
     if ra.std() == 0 or rb.std() == 0:
         return float("nan")
     return float(np.corrcoef(ra, rb)[0, 1])
