@@ -240,3 +240,20 @@ def test_moving_obstacles_and_start_times_are_honoured():
     # the same plan run 3 s early or late meets the obstacle (or the other robot) in some runs
     late = simulate(sc, res, Disturbance(jitter=3.0), SimOptions(runs=20), robustness=False)
     assert late.summary["collision_free"]["p"] < 1.0
+
+
+def test_capped_clearance_equals_clearance_with_a_cap():
+    from stlplan.envs import make_env
+    from stlplan.geometry import World
+
+    sc = make_env("forest", 2, 1)
+    sc = replace(sc, obstacles=sc.obstacles + (scenario_from_dict({
+        **json.loads(json.dumps({"format": "stlplan.scenario/1", "name": "p", "bounds": [0, 0, 30, 30],
+                                 "robots": [{"name": "a", "start": [1, 1], "goal": [2, 2]}],
+                                 "obstacles": [{"type": "polygon", "vertices": [[10, 10], [12, 10], [11, 13]]}]}))},
+        semantic=False).obstacles[0],))
+    w = World(sc)
+    P = np.random.default_rng(0).uniform(-1, 31, (5000, 2))
+    for shape in ("box", "disc"):
+        for size, cap in ((0.2, 2.0), (0.0, 0.5), (0.3, 5.0)):
+            assert np.array_equal(w.capped_clearance(P, shape, size, cap), w.clearance(P, shape, size, cap=cap))
