@@ -212,7 +212,7 @@ def cmd_smooth(args) -> int:
     sc = _load_scenario(args.scenario)
     res = _load_result(args.result)
     check_result_matches(sc, res)
-    sc = _margin_scenario(sc, res, None)
+    sc = _margin_scenario(sc, res, None, by="both")
     opts = dict(parse_param(p) for p in (args.param or []))
     if args.mode is not None:
         opts["mode"] = args.mode
@@ -240,13 +240,22 @@ def cmd_smooth(args) -> int:
     return EXIT_OK if rep is not None and rep.success else EXIT_FAIL
 
 
-def _margin_scenario(sc, res, override):
+def _margin_scenario(sc, res, override, by: str = "scenario"):
     """The scenario with the margin to judge ``res`` by: ``override`` (``--epsilon``) when given, else
-    the epsilon the result was planned with (``metrics["epsilon"]``, e.g. from ``solve --epsilon``),
-    else the scenario's; a line on stderr (with ``--verbose``) when it differs from the scenario's."""
+    ``by="scenario"`` the scenario's (the problem the plan must solve: ``verify``), ``"plan"`` the epsilon
+    the result was planned with (``metrics["epsilon"]``, from ``solve --epsilon``; ``simulate`` tests
+    that plan's promise) or ``"both"`` the larger of the two (``smooth`` keeps the plan's margin, never
+    less than the scenario's); a line on stderr (with ``--verbose``) when it differs from the scenario's."""
     from .result import planned_epsilon
 
-    eps = planned_epsilon(res, sc.epsilon) if override is None else override
+    if override is not None:
+        eps = override
+    elif by == "scenario":
+        eps = sc.epsilon
+    else:
+        eps = planned_epsilon(res, sc.epsilon)
+        if by == "both":
+            eps = max(eps, sc.epsilon)
     out = sc.with_epsilon(eps)
     if out.epsilon != sc.epsilon:
         _info(f"epsilon {out.epsilon:g} m ({'--epsilon' if override is not None else 'planned, from the result'}; "
@@ -267,7 +276,7 @@ def cmd_simulate(args) -> int:
     check_result_matches(sc, res)
     if res.status != Status.SOLVED:
         raise CLIError(f"result: status is {res.status.value!r}, not 'solved': there is no plan to execute")
-    sc = _margin_scenario(sc, res, args.epsilon)
+    sc = _margin_scenario(sc, res, args.epsilon, by="plan")
     extra = dict(parse_param(p) for p in (args.param or []))
     known = {"kx", "ky", "ktheta", "kp", "settle"}
     for k in extra:
@@ -563,7 +572,7 @@ exit codes: 0 verified success, 1 a check failed, 2 unreadable input""", par)
     p.add_argument("result", metavar="RESULT", help="result file (- for standard input)")
     p.add_argument("--json", action="store_true", help="print the full report as JSON")
     p.add_argument("--epsilon", type=float, default=None, metavar="E",
-                   help="judge with margin E m (default: the result's metrics.epsilon, else the scenario's)")
+                   help="judge with margin E m instead of the scenario's epsilon")
 
     p = _sub(subs, "smooth", cmd_smooth, "smooth a result (CasADi, IPOPT) and write it",
              "Smooth RESULT for SCENARIO: unicycle trajectories under each robot's limits, shorter and\n"

@@ -207,7 +207,10 @@ def test_solve_epsilon_is_planned_recorded_and_verified(tmp_path, capsys):
     capsys.readouterr()
     rc = main(["verify", str(s), str(r), "--json"])
     rep = json.loads(capsys.readouterr().out)
-    assert rc == 0 and rep["epsilon"] == 0.3  # judged by the planned margin, not the scenario's
+    assert rc == 0 and rep["epsilon"] == 0.0  # verify judges the scenario's problem, whatever was planned
+    rc = main(["verify", str(s), str(r), "--json", "--epsilon", "0.3"])
+    rep = json.loads(capsys.readouterr().out)
+    assert rc == 0 and rep["epsilon"] == 0.3  # the planned margin, asked for
     assert rep["min_clearance"]["robots"] > 0.6 - 1e-6  # the plan keeps 2 epsilon between the robots
     # a margin the plan does not have fails the verifier
     assert main(["verify", str(s), str(r), "--epsilon", "0.8"]) == 1
