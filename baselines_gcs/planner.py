@@ -260,6 +260,9 @@ class STGCSPlanner(LowLevelPlanner):
     Params = STGCSParams
     #: the static clearance of the world (its guard and the team's priority order) is a compiled kernel
     kernels = ("static_clearance",)
+    #: summed over a team's calls into ``stats["low_level_totals"]``: the graph's size, the convex
+    #: relaxation's and the rounding's seconds, and the low level's whole solve
+    team_stats = ("cells", "vertices", "edges", "relaxation_s", "rounding_s", "solve_s")
 
     def startup_imports(self, scenario=None) -> tuple[str, ...]:
         mods = ("scipy.sparse", "scipy.spatial", "clarabel", "highspy", "stlplan.importers")

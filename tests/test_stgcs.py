@@ -173,6 +173,9 @@ def test_two_robot_swap_through_a_doorway(planner):
     assert arr[0] >= 4.0 - 1e-6 and arr[1] > 4.0 + 0.3  # one goes straight, the other has to wait or detour
     if planner == "pbs-stgcs":
         assert res.stats["ct_nodes"] >= 3 and res.stats["priorities"] == 1  # it branched on the door conflict
+    tot = res.stats["low_level_totals"]  # the graphs and solve times of the team's calls, summed
+    assert tot["vertices"] >= res.stats["low_level_calls"] and tot["edges"] > 0
+    assert 0 < tot["relaxation_s"] + tot["rounding_s"] <= tot["solve_s"] + 1e-9
 
 
 def test_start_times_and_moving_obstacles_are_reservations():

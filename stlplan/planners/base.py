@@ -193,6 +193,11 @@ class LowLevelPlanner(Planner):
     the rest reported as monitored only.
     """
 
+    #: numeric entries of a plan's ``stats`` that a team sums over its low-level calls into its result's
+    #: ``stats["low_level_totals"]`` (e.g. ST-GCS's graph sizes and relaxation / rounding seconds), so a
+    #: benchmark can report them per call
+    team_stats: tuple[str, ...] = ()
+
     def plan(self, robot: Robot, scenario: Scenario, constraints: ConstraintSet | None = None, *,
              seed: int = 0, time_limit: float | Deadline = 60.0, warm: LowLevelPlan | None = None) -> LowLevelPlan:
         """Plan ``robot`` under ``constraints`` within ``time_limit``.

@@ -174,6 +174,12 @@ class Team:
         # tree growth: 'expansions' where the planner counts them, else the nodes it added
         v = lp.stats.get("expansions", lp.stats.get("tree_nodes", 1) - 1)
         st["expansions"] += v if isinstance(v, (int, float)) else 0
+        if low.team_stats:
+            tot = st.setdefault("low_level_totals", {})
+            for k in low.team_stats:
+                v = lp.stats.get(k)
+                if isinstance(v, (int, float)) and not isinstance(v, bool):
+                    tot[k] = tot.get(k, 0) + v
         lp = meets_reach(lp, self.spec.reach[r])
         if counter == "low_level":
             self.failures.call(r)
