@@ -250,8 +250,8 @@ def cmd_scenario_make(args) -> int:
     from . import envs
     from .scenario import save_scenario, scenario_to_dict
 
-    if args.env not in envs.ENV_NAMES:
-        raise CLIError(f"--env: unknown environment {args.env!r} (known: {', '.join(envs.ENV_NAMES)})")
+    if args.env not in envs.ALL_ENV_NAMES:
+        raise CLIError(f"--env: unknown environment {args.env!r} (known: {', '.join(envs.ALL_ENV_NAMES)})")
     if args.robots is not None and args.robots < 1:
         raise CLIError("--robots must be >= 1")
     out = _check_output(args.output) if args.output and args.output != STDIO else None
@@ -504,12 +504,14 @@ exit codes: 0 valid, 2 invalid (the reason names the field, e.g. robots[2].size:
     ss = p.add_subparsers(dest="scenario_command", metavar="ACTION")
     q = _sub(ss, "make", cmd_scenario_make, "generate a scenario from a named environment",
              "Generate a scenario from one of stlplan.envs' environments (empty, cross-hall, forest,\n"
-             "bugtrap, ...) and write it as JSON (to stdout without -o).",
+             "bugtrap, and the tight-coordination families alcove, corridor-swap, dense, crossing)\n"
+             "and write it as JSON (to stdout without -o).",
              """examples:
   stlplan scenario make --env forest --robots 12 --seed 3 -o s.json
   stlplan scenario make --env cross-hall --robots 4 -o hall4.json
   stlplan scenario make --env bugtrap --query --seed 1 -o q.json    (single-robot query)
-  stlplan scenario make --env forest --robots 4 --option epsilon=0.05 -o f4.json""", par)
+  stlplan scenario make --env forest --robots 4 --option epsilon=0.05 -o f4.json
+  stlplan scenario make --env alcove --robots 3 --seed 2 --option pockets=2 -o alcove3.json""", par)
     q.add_argument("--env", required=True, metavar="NAME", help="environment name")
     q.add_argument("--robots", "-n", type=int, default=1, metavar="N", help="number of robots (default 1)")
     q.add_argument("--seed", type=int, default=0, help="random seed (default 0)")

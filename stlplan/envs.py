@@ -45,6 +45,7 @@ from typing import Callable
 import numpy as np
 
 from .errors import ParameterError, ScenarioError
+from .families import FAMILY_NAMES, FamilyOptions, make_family
 from .geometry import free_cells
 from .scenario import (
     BoxObstacle,
@@ -55,10 +56,24 @@ from .scenario import (
     check_semantics,
 )
 
-__all__ = ["ENV_NAMES", "EnvOptions", "make_env", "make_query", "free_grid", "same_component"]
+__all__ = ["ENV_NAMES", "FAMILY_NAMES", "ALL_ENV_NAMES", "EnvOptions", "options_class", "make_env", "make_query",
+           "free_grid", "same_component"]
 
 #: The four benchmark environments of the paper, in its order (Env. 1-4).
 ENV_NAMES: tuple[str, ...] = ("empty", "cross-hall", "forest", "bugtrap")
+#: Every name :func:`make_env` accepts: the paper's four, then the tight-coordination families
+#: (:mod:`stlplan.families`: alcove, corridor-swap, dense, crossing; env_index 5-8).
+ALL_ENV_NAMES: tuple[str, ...] = ENV_NAMES + FAMILY_NAMES
+
+
+def options_class(name: str) -> type:
+    """The options dataclass of environment ``name``: :class:`EnvOptions` for the paper's four maps,
+    :class:`~stlplan.families.FamilyOptions` for the families."""
+    if name in FAMILY_NAMES:
+        return FamilyOptions
+    if name in ENV_NAMES:
+        return EnvOptions
+    raise ParameterError(f"name: unknown environment {name!r} (choose from {', '.join(ALL_ENV_NAMES)})")
 
 WORKSPACE = (0.0, 0.0, 30.0, 30.0)
 
@@ -437,7 +452,8 @@ def make_env(name: str, n_robots: int, seed: int, **opts) -> Scenario:
 
     Parameters
     ----------
-    name : one of :data:`ENV_NAMES`
+    name : one of :data:`ALL_ENV_NAMES` (a family's instance comes from
+        :func:`stlplan.families.make_family`, its options are :class:`~stlplan.families.FamilyOptions`)
     n_robots : number of robots (>= 1)
     seed : int, the instance's seed; the map depends on it alone
     **opts : fields of :class:`EnvOptions`
@@ -458,13 +474,15 @@ def make_env(name: str, n_robots: int, seed: int, **opts) -> Scenario:
     ScenarioError
         The robots cannot be placed (far more than the map holds).
     """
-    if name not in _LAYOUTS:
-        raise ParameterError(f"name: unknown environment {name!r} (choose from {', '.join(ENV_NAMES)})")
+    if name not in _LAYOUTS and name not in FAMILY_NAMES:
+        raise ParameterError(f"name: unknown environment {name!r} (choose from {', '.join(ALL_ENV_NAMES)})")
     if isinstance(n_robots, bool) or not isinstance(n_robots, (int, np.integer)) or n_robots < 1:
         raise ParameterError(f"n_robots: must be an integer >= 1, got {n_robots!r}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ParameterError(f"seed: must be an integer >= 0, got {seed!r}")
     n = int(n_robots)
+    if name in FAMILY_NAMES:
+        return make_family(name, n, int(seed), ALL_ENV_NAMES.index(name) + 1, **opts)
     o = _options(opts)
     map_ss, robot_ss = np.random.SeedSequence([int(seed), ENV_NAMES.index(name)]).spawn(2)
     map_rng = np.random.Generator(np.random.PCG64(map_ss))

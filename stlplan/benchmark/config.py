@@ -262,12 +262,12 @@ def _source(d, i: int, base: Path | None) -> Source:
         return Source("files", files=tuple(files), model=model)
     name = d[kind]
     if kind == "env":
-        from ..envs import ENV_NAMES
+        from ..envs import ALL_ENV_NAMES
 
-        if name not in ENV_NAMES:
-            raise ParameterError(f"{where}.env: unknown environment {name!r} (known: {', '.join(ENV_NAMES)})")
+        if name not in ALL_ENV_NAMES:
+            raise ParameterError(f"{where}.env: unknown environment {name!r} (known: {', '.join(ALL_ENV_NAMES)})")
         opts = d.get("options", {})
-        _keys(opts, _env_option_names(), f"{where}.options")
+        _keys(opts, _env_option_names(name), f"{where}.options")
     else:
         maps = ("empty2d", "simple2d", "complex2d")
         if name not in maps:
@@ -280,12 +280,12 @@ def _source(d, i: int, base: Path | None) -> Source:
     return Source(kind, name, _sizes(d["sizes"], f"{where}.sizes"), dict(opts), model=model)
 
 
-def _env_option_names() -> set:
+def _env_option_names(name: str) -> set:
     from dataclasses import fields
 
-    from ..envs import EnvOptions
+    from ..envs import options_class
 
-    return {f.name for f in fields(EnvOptions)}
+    return {f.name for f in fields(options_class(name))}
 
 
 def _planner(d, i: int) -> PlannerEntry:
