@@ -109,8 +109,9 @@ class FamilyOptions:
     density : share of the world's area covered by boxes.
     box_min, box_max : box sides, uniform (m).
     r_min, r_max : robot radii, uniform (m).
-    gap : least free gap between two boxes, a box and a dead end, a box and the bounds (m);
-        ``None`` means ``2 r_max + 2 epsilon + 0.1`` (every gap passes the largest robot).
+    gap : least free gap between two boxes, a box and a dead end, a box and the bounds (a box closer
+        to a bound than this touches it) (m); ``None`` means ``2 r_min + 2 epsilon + 0.2`` = 0.9 m
+        (every gap passes a robot of radius 0.35 m; larger ones need the wider passages).
     dead_ends : number of U-shaped dead ends; robot k < dead_ends starts in dead end k, facing in.
     v_min : reverse speed limit of the dead-end robots (m/s, <= 0); the others have 0.
     min_trip : least straight-line start-goal distance (m).
@@ -376,7 +377,7 @@ def _layout_crossing(map_rng, rob_rng, n, o: FamilyOptions) -> _Layout:
 
 
 def _dense_gap(o: FamilyOptions) -> float:
-    return o.gap if o.gap is not None else 2.0 * o.r_max + 2.0 * o.epsilon + 0.1
+    return o.gap if o.gap is not None else 2.0 * o.r_min + 2.0 * o.epsilon + 0.2
 
 
 def _layout_dense(map_rng, rob_rng, n, o: FamilyOptions) -> _Layout:
@@ -434,10 +435,9 @@ def _layout_dense(map_rng, rob_rng, n, o: FamilyOptions) -> _Layout:
     while area < want and tries < 5000:
         tries += 1
         w, h = o.box_min + (o.box_max - o.box_min) * map_rng.random(2)
-        x0 = map_rng.uniform(gap, Wd - gap - w) if Wd - 2 * gap - w > 0 else None
-        y0 = map_rng.uniform(gap, Wd - gap - h) if Wd - 2 * gap - h > 0 else None
-        if x0 is None or y0 is None:
-            break
+        x0, y0 = map_rng.uniform(0.0, Wd - w), map_rng.uniform(0.0, Wd - h)
+        x0 = 0.0 if x0 < gap else (Wd - w if Wd - w - x0 < gap else x0)  # touch a bound or leave a gap
+        y0 = 0.0 if y0 < gap else (Wd - h if Wd - h - y0 < gap else y0)
         rect = (x0, y0, x0 + w, y0 + h)
         if any(_rect_gap(rect, q) < gap for q in reserved + boxes):
             continue
@@ -560,6 +560,8 @@ def _place_dense(base: Scenario, lay: _Layout, rob_rng, n: int, o: FamilyOptions
     dyn0 = Unicycle()
     aprons = np.array([d[5] for d in de]).reshape(-1, 4)  # nobody rests in front of a dead end
 
+    order: list[int] = []  # the sequential plan's order of the robots placed so far
+
     def off_aprons(P, r):
         ok = np.ones(len(P), bool)
         for x0, y0, x1, y1 in aprons:
@@ -602,18 +604,24 @@ def _place_dense(base: Scenario, lay: _Layout, rob_rng, n: int, o: FamilyOptions
                 cand = Robot(f"r{i}", (float(si[0]), float(si[1]), float(th)), (float(gi[0]), float(gi[1])),
                              "disc", r, 0.0, dyn)
                 rs = robots + [cand]
-                g = _Grids(base.with_robots(rs), o.grid_h)  # the new robot moves last, the others as before
-                if _can_move(g, rs, i, set(range(i)), need)[0] and \
-                        all(_can_move(g, rs, j, set(range(j)), need)[0] for j in range(i)):
-                    robots.append(cand)
-                    placed = True
+                g = _Grids(base.with_robots(rs), o.grid_h)
+                # the new robot moves last (the others see it at its start), else first (they see it at its goal)
+                for first in (False, True):
+                    ahead = {i} if first else set()
+                    if _can_move(g, rs, i, set() if first else set(order), need)[0] and \
+                            all(_can_move(g, rs, j, set(order[:p]) | ahead, need)[0] for p, j in enumerate(order)):
+                        robots.append(cand)
+                        order[:] = [i] + order if first else order + [i]
+                        placed = True
+                        break
+                if placed:
                     break
             if placed:
                 break
         if not placed:
             raise ScenarioError(f"robots[{i}]: cannot place a start and a goal that keep the instance "
                                 f"solvable (too many robots for this world: n_robots = {n})")
-    return robots
+    return robots, order
 
 
 def _heading(o: FamilyOptions, s, g, rng) -> float:
@@ -663,7 +671,19 @@ def make_family(name: str, n_robots: int, seed: int, env_index: int, **opts) -> 
     base = Scenario(name=f"{name}-n{n}-s{int(seed)}", bounds=lay.bounds, robots=(), obstacles=lay.obstacles,
                     dt=o.dt, horizon=1e9, goal_radius=o.goal_radius, epsilon=o.epsilon)
     if name == "dense":
-        robots = tuple(_place_dense(base, lay, rob_rng, n, o))
+        info = dict(lay.info)
+        for attempt in range(3):  # a crowded draw can get stuck: two more robot streams of the same seed
+            try:
+                lay.info = dict(info)
+                robots, dense_order = _place_dense(base, lay, rob_rng, n, o)
+                break
+            except ScenarioError:
+                if attempt == 2:
+                    raise
+                rob_rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(
+                    [int(seed), env_index - 1, attempt + 1])))
+        lay.info["placement_attempts"] = attempt + 1
+        robots = tuple(robots)
     else:
         heads = lay.headings
         if heads is None or o.heading != "goal":
@@ -681,7 +701,7 @@ def make_family(name: str, n_robots: int, seed: int, env_index: int, **opts) -> 
         lbs[r.name] = float(lb)
     solvable: dict = {"argument": lay.argument}
     if lay.argument == "sequential":
-        seq = sequential_check(sc, o.grid_h, order=list(range(n)) if name == "dense" else None)
+        seq = sequential_check(sc, o.grid_h, order=dense_order if name == "dense" else None)
         if seq is None:
             raise ScenarioError(f"{name}: the sequential plan is blocked (options too tight for "
                                 f"n_robots = {n})")

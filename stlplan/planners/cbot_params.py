@@ -40,6 +40,12 @@ class WindowParams:
         Seconds each sample is rolled out to evaluate J and c_k.
     scale : float [-]
         Window radius d in units of the reachable change (a_max T, alpha_max T).
+    hold : bool
+        Waiting and backing up as first-class moves: every window of a unicycle also samples the
+        command towards rest ``(0, 0)`` and, when ``v_min < 0``, towards full reverse ``(v_min, 0)``
+        (each where the ray from the current velocity leaves the window), so the GP models, CEI and
+        the fall-back to the best feasible sample see them when constraints close the way ahead.
+        docs/decisions/033-tight-coordination.md.
     """
 
     samples: int = 10
@@ -47,6 +53,7 @@ class WindowParams:
     extend_time: float = 1.5
     lookahead_time: float = 2.0
     scale: float = 1.0
+    hold: bool = False
 
     def __post_init__(self):
         for name in ("samples", "candidates"):

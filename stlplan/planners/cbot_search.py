@@ -361,6 +361,20 @@ class TreeSearch:
         Zall = np.vstack([Z, np.zeros((1, 2)), ball(Ucand)])
         return lim.v_max * Z, Z, lim.v_max * Zall, Zall, 0.5 * (Z - zc), 0.5 * (Zall - zc)
 
+    def hold_moves(self, ubar: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """``window.hold``'s samples of a unicycle's window: the command towards rest ``(0, 0)`` and, when
+        ``v_min < 0``, towards full reverse ``(v_min, 0)``, each cut at the window's ellipse (eq. 8) and
+        clipped to its box -> (1 or 2, 2)."""
+        targets = [np.zeros(2)]
+        if self.lim.v_min < 0:
+            targets.append(np.array([self.lim.v_min, 0.0]))
+        out = []
+        for tgt in targets:
+            d = tgt - ubar
+            r = float(np.hypot(*(d / self.pb.half)))
+            out.append(np.clip(ubar + (d / r if r > 1.0 else d), lo, hi))
+        return np.array(out)
+
     def run(self) -> LowLevelPlan:
         P, pb, lim, rng = self.P, self.pb, self.lim, self.rng
         blocked = self._root()
@@ -376,6 +390,7 @@ class TreeSearch:
             vlo = np.array([lim.v_min, -lim.omega_max])
             vhi = np.array([lim.v_max, lim.omega_max])
         tk_look = dt * np.arange(look + 1)
+        hold = P.window.hold and not self.integrator
         G = P.gp
         theta = [np.log(np.r_[G.lengthscale, G.lengthscale, 1.0, G.noise_var])]  # per GP model
         it = 0
@@ -421,7 +436,7 @@ class TreeSearch:
                     inside = np.sum(((cmd - ubar) / pb.half) ** 2, axis=1) <= 1.0 + 1e-9
                     return cmd[inside]
 
-                cmd = np.vstack([ubar[None], window(Ubase)])
+                cmd = np.vstack([ubar[None], window(Ubase)] + ([self.hold_moves(ubar, lo, hi)] if hold else []))
                 Z = 2.0 * (cmd - lo) / span - 1.0
                 cmd_all = np.vstack([cmd, window(Ucand)])
                 Zall = 2.0 * (cmd_all - lo) / span - 1.0
