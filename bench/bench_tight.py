@@ -45,7 +45,8 @@ def sweep(a) -> None:
             planners.append({"name": p, "label": f"{p}:{label}", "params": json.loads(js or "{}")})
     for fam in a.families.split(","):
         sizes = _range(a.sizes) if a.sizes else list(FAMILY_SIZES[fam])
-        cfg = config_from_dict({"name": "bench_tight", "time_limit": a.time_limit, "seeds": _range(a.seeds),
+        cfg = config_from_dict({"name": "bench_tight", "time_limit": a.time_limit, "grace": a.grace,
+                                "seeds": _range(a.seeds),
                                 "scenarios": [{"env": fam, "sizes": sizes}], "planners": planners})
         run_sweep(cfg, a.out, workers=a.workers, stream=sys.stderr)
 
@@ -76,6 +77,9 @@ def main(argv=None):
     ap.add_argument("--seeds", default="0-9")
     ap.add_argument("--time-limit", type=float, default=60.0)
     ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--grace", type=float, default=240.0,
+                    help="wall-clock seconds beyond the time limit before a run is killed (dense 16 takes up to "
+                         "about 100 s to generate on a loaded machine)")
     ap.add_argument("--runs", help="comma-separated runs files to tabulate")
     ap.add_argument("--table", action="store_true")
     a = ap.parse_args(argv)

@@ -45,7 +45,8 @@ class WindowParams:
         command towards rest ``(0, 0)`` and, when ``v_min < 0``, towards full reverse ``(v_min, 0)``
         (each where the ray from the current velocity leaves the window), so the GP models, CEI and
         the fall-back to the best feasible sample see them when constraints close the way ahead.
-        docs/decisions/033-tight-coordination.md.
+        Off by default: measured slower, and solving nothing new, on the tight-coordination
+        families (docs/decisions/033-tight-coordination.md).
     """
 
     samples: int = 10
