@@ -357,10 +357,9 @@ def _layout_crossing(map_rng, rob_rng, n, o: FamilyOptions) -> _Layout:
     yc = xc = A + 0.5 * W
     bounds = (0.0, 0.0, S, S)
     obstacles = (_box(0, 0, lo, lo), _box(hi, 0, S, lo), _box(0, hi, lo, S), _box(hi, hi, S, S))
-    jitter = 0.0
     q = lo - o.approach - sp * (np.arange(k) + 0.5)  # queue slots along an arm, front first (coordinate < lo)
     f = hi + o.approach + sp * (np.arange(k) + 0.5)  # goal slots in the far arm, nearest first
-    w_start = np.stack([q[:kw] - jitter, np.full(kw, yc)], 1)
+    w_start = np.stack([q[:kw], np.full(kw, yc)], 1)
     w_goal = np.stack([f[:kw][::-1], np.full(kw, yc)], 1)
     s_start = np.stack([np.full(ks, xc), q[:ks]], 1)
     s_goal = np.stack([np.full(ks, xc), f[:ks][::-1]], 1)
