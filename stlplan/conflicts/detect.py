@@ -45,11 +45,33 @@ def _naive(scenario, t, P, I, J, mode, between) -> list[Conflict]:
     return _runs(np.concatenate(pair), np.concatenate(G), np.concatenate(V), t, N)
 
 
-def _candidates(P: np.ndarray, rho: np.ndarray, L: int, C: int, allowed: np.ndarray | None):
+def _focused(lo: np.ndarray, hi: np.ndarray, focus: np.ndarray, allowed: np.ndarray | None, tol: float):
+    """The broad phase when every pair has a robot in ``focus`` (a few robots replanned at a conflict-tree
+    node): each focus robot's chunk boxes against every robot's boxes of the same chunk, one broadcast of
+    (len(focus), N, C) tests instead of hashing all N C boxes. The same pairs as the hashed grid (which
+    keeps exactly the pairs whose boxes overlap), in the same (c, I, J) form."""
+    N = lo.shape[0]
+    ov = np.all((lo[focus][:, None] <= hi[None] + tol) & (lo[None] <= hi[focus][:, None] + tol), axis=-1)
+    f, j, c = np.nonzero(ov)  # (len(focus), N, C)
+    a = focus[f]
+    I, J = np.minimum(a, j), np.maximum(a, j)
+    m = I != J
+    if allowed is not None:
+        m &= allowed[I, J]
+    code = np.unique((c[m] * N + I[m]) * N + J[m])
+    c, rest = np.divmod(code, N * N)
+    I, J = np.divmod(rest, N)
+    return c, I, J
+
+
+def _candidates(P: np.ndarray, rho: np.ndarray, L: int, C: int, allowed: np.ndarray | None,
+                focus: np.ndarray | None = None):
     """Broad phase: (chunk, i, j) whose grown swept boxes overlap, via a uniform grid.
 
     P (N, C*L+1, 2) padded positions; rho (N,) growth (footprint + epsilon);
-    allowed (N, N) bool or None. Returns arrays c, I, J (I < J).
+    allowed (N, N) bool or None; focus: robot indices such that every allowed pair has one of them
+    (then the boxes of those robots are tested against all others directly, :func:`_focused`).
+    Returns arrays c, I, J (I < J).
     """
     N = P.shape[0]
     Pt = np.ascontiguousarray(P.transpose(0, 2, 1))  # (N, 2, n): reduce along contiguous memory
@@ -57,6 +79,8 @@ def _candidates(P: np.ndarray, rho: np.ndarray, L: int, C: int, allowed: np.ndar
     nxt = Pt[:, :, L::L][:, :, :C]  # first sample of the next chunk closes each chunk
     lo = (np.minimum(body.min(axis=3), nxt) - rho[:, None, None]).transpose(0, 2, 1)  # (N, C, 2)
     hi = (np.maximum(body.max(axis=3), nxt) + rho[:, None, None]).transpose(0, 2, 1)
+    if focus is not None and 0 < len(focus) * 8 <= N:
+        return _focused(lo, hi, focus, allowed, 1e-9)
     w = hi - lo
     ext = np.maximum(w[..., 0], w[..., 1])
     h = max(float(ext.mean()), 2.0 * float(rho.max()), 1e-9)
@@ -108,7 +132,7 @@ def _candidates(P: np.ndarray, rho: np.ndarray, L: int, C: int, allowed: np.ndar
     return c[ov], I[ov], J[ov]
 
 
-def _hashed(scenario, t, P, I, J, mode, between, chunk_s) -> list[Conflict]:
+def _hashed(scenario, t, P, I, J, mode, between, chunk_s, focus=None) -> list[Conflict]:
     robots, eps = scenario.robots, scenario.epsilon
     N, n = P.shape[0], P.shape[1]
     if len(I) == 0 or n == 0:
@@ -121,7 +145,7 @@ def _hashed(scenario, t, P, I, J, mode, between, chunk_s) -> list[Conflict]:
     allowed = np.zeros((N, N), dtype=bool)
     allowed[I, J] = True
     rho = np.array([r.size for r in robots], dtype=float) + eps
-    c, I, J = _candidates(Pp, rho, L, C, allowed)
+    c, I, J = _candidates(Pp, rho, L, C, allowed, focus)
     if len(c) == 0:
         return []
     ks = c[:, None] * L + np.arange(L + 1)[None, :]  # (M, L+1)
@@ -200,7 +224,8 @@ def detect_conflicts(scenario: Scenario, trajectories: Sequence | None = None, *
         raise ParameterError(f"trajectories: {N} given for the {len(scenario.robots)} robots of the scenario")
     I, J = _pairs_of(N, robots, involving)
     if method == "hash":
-        out = _hashed(scenario, t, P, I, J, mode, between, chunk_s)
+        focus = None if involving is None else np.unique(np.asarray(list(involving), dtype=np.int64))
+        out = _hashed(scenario, t, P, I, J, mode, between, chunk_s, focus)
     elif method == "naive":
         out = _naive(scenario, t, P, I, J, mode, between)
     elif method == "monitor":

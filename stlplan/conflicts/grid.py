@@ -52,20 +52,28 @@ def common_grid(trajectories: Sequence, dt: float, *, t_end: float | None = None
     grid = dt * np.arange(K + 1)
     if grid[-1] < end - _TIME_TOL:  # pragma: no cover - ceil covers it
         grid = np.append(grid, end)
+    tol = _TIME_TOL * max(1.0, dt)
     extra = []
-    for t, _ in txy:
+    # a trajectory sampled at k dt, k = 0..m-1 (what the planners make) is checked with one subtraction: this
+    # runs for every robot at every conflict-tree node, and np.allclose was most of the detector's time at
+    # 200 robots (docs/decisions/034-scale.md)
+    on = [len(t) <= len(grid) and float(np.abs(t - grid[:len(t)]).max()) <= tol for t, _ in txy]
+    for (t, _), ok in zip(txy, on):
+        if ok:
+            continue
         k = np.rint(t / dt)
-        off = np.abs(t - k * dt) > _TIME_TOL * max(1.0, dt)
+        off = np.abs(t - k * dt) > tol
         if off.any():
             extra.append(t[off & (t <= grid[-1] + _TIME_TOL)])
     if extra:
         grid = np.unique(np.concatenate([grid] + extra))
         keep = np.r_[True, np.diff(grid) > _TIME_TOL]
         grid = grid[keep]
+        on = [len(t) <= len(grid) and float(np.abs(t - grid[:len(t)]).max()) <= tol for t, _ in txy]
     P = np.empty((len(txy), len(grid), 2))
     for r, (t, xy) in enumerate(txy):
         m = len(t)
-        if m <= len(grid) and np.allclose(t, grid[:m], rtol=0.0, atol=_TIME_TOL * max(1.0, dt)):
+        if on[r]:
             P[r, :m] = xy  # already on the grid: copy, then hold the last sample
             P[r, m:] = xy[-1]
         else:

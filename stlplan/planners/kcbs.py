@@ -152,6 +152,7 @@ class _Node:
     length: float = 0.0
     id: int = 0
     depth: int = 0
+    lens: list = field(default_factory=list)  # per robot: its plan's path length (m), kept from the parent
 
     def key(self):
         return (self.cost, self.length, self.id)
@@ -238,7 +239,13 @@ class _Search:
     def _finish_node(self, node: _Node, parent: _Node | None, changed, conflicts=None) -> _Node:
         """Cost, length, conflicts (``conflicts``: a root's, when known) and id of a new node."""
         node.cost = float(sum(p.arrival for p in node.plans))
-        node.length = float(sum(p.path_length() for p in node.plans))
+        if parent is None or len(parent.lens) != len(node.plans):
+            node.lens = [p.path_length() for p in node.plans]
+        else:  # only the replanned robots' lengths are new (the same sum, term by term, as from scratch)
+            node.lens = list(parent.lens)
+            for q in changed:
+                node.lens[q] = node.plans[q].path_length()
+        node.length = float(sum(node.lens))
         if parent is None:
             node.conflicts = self._detect(node.plans) if conflicts is None else conflicts
         else:
