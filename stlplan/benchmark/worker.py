@@ -3,7 +3,8 @@
 Reads one JSON document on standard input, ``{"run": {...}, "memory_mb": M, "trajectories": B}``,
 caps its own address space at ``M`` MiB (``RLIMIT_AS``), asks Linux to kill it when its parent dies
 (so a killed sweep leaves no run behind) and writes the run's record
-(:func:`stlplan.benchmark.runs.execute_run`) as the last line of standard output. Whatever the
+(:func:`stlplan.benchmark.runs.execute_run`, plus ``peak_rss_mb``: the process's peak resident memory
+[MiB]) as the last line of standard output. Whatever the
 planners print goes to standard error, never into the record.
 """
 
@@ -38,6 +39,17 @@ def _cap_memory(mb: int) -> None:
         pass
 
 
+def _peak_rss_mb() -> float | None:
+    """This process's peak resident memory [MiB] (start-up, imports, solve and verification), None where unknown."""
+    try:
+        import resource
+
+        kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB on Linux
+    except (ImportError, OSError):
+        return None
+    return kb / (1024.0 * 1024.0) if sys.platform == "darwin" else kb / 1024.0  # bytes on macOS
+
+
 def main() -> int:
     job = json.loads(sys.stdin.read())
     _die_with_parent()
@@ -56,6 +68,7 @@ def main() -> int:
         text = str(e).splitlines()[0] if str(e) else "(no message)"
         rec = failure_record(run, "error", f"{type(e).__name__}: {text} (in the run's process, capped at "
                                            f"{job['memory_mb']} MiB)")
+    rec["peak_rss_mb"] = _peak_rss_mb()
     out.write(json.dumps(rec) + "\n")
     out.flush()
     return 0
