@@ -257,3 +257,28 @@ def test_bad_arguments_raise_parameter_error_naming_the_parameter(name, call):
     with pytest.raises(ParameterError, match=rf"^{name}: ") as err:
         call()
     assert isinstance(err.value, ValueError) and len(str(err.value).splitlines()) == 1
+
+
+@pytest.mark.parametrize("mode", ["stl", "intersect"])
+def test_focused_broad_phase_agrees_in_a_crowd(mode):
+    # a few robots "replanned" in a team of 48 (the conflict tree's case): the direct box test of the
+    # focused broad phase gives what the naive loop gives, with and without a robot subset
+    rng = np.random.default_rng(7)
+    N = 48
+    robots = [Robot(f"r{k}", (0, 0, 0), (1, 1), shape=("box", "disc")[k % 2], size=float(rng.uniform(0.1, 0.4)))
+              for k in range(N)]
+    sc = _sc(robots, eps=0.05)
+    trajs = []
+    for _ in range(N):
+        m = int(rng.integers(2, 150))
+        t = 0.1 * np.arange(m)
+        xy = np.cumsum(rng.normal(scale=0.2, size=(m, 2)), axis=0) + rng.uniform(-4, 4, 2)
+        trajs.append((t, xy))
+    full = detect_conflicts(sc, trajs, mode=mode, method="naive")
+    assert len(full) > 20
+    for inv in ([0], [5, 17], [1, 2, 3, 40, 47], list(range(6))):
+        got = detect_conflicts(sc, trajs, mode=mode, involving=inv)
+        assert got == [c for c in full if c.i in inv or c.j in inv]
+        sub = list(range(0, N, 2))
+        got = detect_conflicts(sc, trajs, mode=mode, involving=inv, robots=sub)
+        assert got == [c for c in full if (c.i in inv or c.j in inv) and c.i in sub and c.j in sub]
