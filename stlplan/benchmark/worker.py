@@ -69,6 +69,9 @@ def main() -> int:
         rec = failure_record(run, "error", f"{type(e).__name__}: {text} (in the run's process, capped at "
                                            f"{job['memory_mb']} MiB)")
     rec["peak_rss_mb"] = _peak_rss_mb()
+    from ..planners.plans import CLOCK
+
+    rec["clock"] = CLOCK  # "process": the run's times are CPU seconds (STLPLAN_CLOCK)
     out.write(json.dumps(rec) + "\n")
     out.flush()
     return 0

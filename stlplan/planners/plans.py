@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import os
 import time
 from dataclasses import dataclass, field
 
@@ -52,8 +53,25 @@ class Progress:
         self.callback(self.info)
 
 
+def _clock():
+    """The clock of every :class:`Deadline`: wall-clock time (``time.perf_counter``), or with the environment
+    variable ``STLPLAN_CLOCK=process`` when this module is imported the process's CPU time
+    (``time.process_time``): for benchmarks on a machine shared with other work, where a run's wall-clock
+    time measures the machine's load as much as the planner (the planners plan in one thread; their time
+    limits and ``runtime_s`` then count CPU seconds)."""
+    name = os.environ.get("STLPLAN_CLOCK", "wall").strip().lower()
+    if name in ("process", "cpu"):
+        return "process", time.process_time
+    return "wall", time.perf_counter
+
+
+#: the clock's name (``"wall"`` or ``"process"``) and the function :class:`Deadline` reads
+CLOCK, _now = _clock()
+
+
 class Deadline:
-    """A wall-clock limit on planning: ``remaining()``, ``expired()``, ``elapsed()``, ``sub(seconds)``.
+    """A wall-clock limit on planning: ``remaining()``, ``expired()``, ``elapsed()``, ``sub(seconds)``
+    (the process's CPU time instead with ``STLPLAN_CLOCK=process``, :data:`CLOCK`).
 
     ``Deadline(5.0)`` expires 5 s after it is made; ``Deadline.never()``
     does not expire. The planners' entry points take ``time_limit=``
@@ -68,7 +86,7 @@ class Deadline:
 
     def __init__(self, seconds: float):
         seconds = check_time_limit(seconds, "deadline")
-        self.start = time.perf_counter()
+        self.start = _now()
         self.end = self.start + seconds
         self.progress: Progress | None = None
 
@@ -82,18 +100,18 @@ class Deadline:
         return cls(math.inf)
 
     def remaining(self) -> float:
-        return self.end - time.perf_counter()
+        return self.end - _now()
 
     def expired(self) -> bool:
-        return time.perf_counter() >= self.end
+        return _now() >= self.end
 
     def elapsed(self) -> float:
-        return time.perf_counter() - self.start
+        return _now() - self.start
 
     def sub(self, seconds: float) -> "Deadline":
         """A deadline ``seconds`` from now (any number: zero or less is already expired), capped by this one."""
         d = object.__new__(Deadline)
-        d.start = time.perf_counter()
+        d.start = _now()
         d.end = min(self.end, d.start + float(seconds))
         d.progress = self.progress
         return d
