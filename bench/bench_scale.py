@@ -1,7 +1,10 @@
 """Issue 22, scale: 100 robots in each of the four maps, 200 in the empty map, and the growth per robot.
 
 Runs through :func:`stlplan.benchmark.run_sweep` (each run in its own worker process, verified, resumable;
-the worker records ``peak_rss_mb``, its peak resident memory) and tabulates the records.
+the worker records ``peak_rss_mb``, its peak resident memory) and tabulates the records. By default the
+runs' time limits and runtimes are CPU seconds of the run's process (``STLPLAN_CLOCK=process``, recorded
+as ``clock`` in each record): on the shared 2-core machine a wall-clock second is worth a fifth to a
+half of a CPU second, depending on the others' load; ``--wall`` for an idle machine.
 
 Sweeps (``--sweep``; each writes ``OUT/<sweep>/runs.jsonl``):
 
@@ -40,13 +43,13 @@ SWEEPS = {
 }
 
 
-def config(sweep: str, seeds):
+def config(sweep: str, seeds, grace: float = 60.0):
     from stlplan.benchmark import PlannerEntry, Source, SweepConfig
 
     s = SWEEPS[sweep]
     return SweepConfig(name=f"scale-{sweep}", sources=tuple(Source("env", e, tuple(s["sizes"])) for e in s["envs"]),
                        seeds=tuple(seeds), planners=tuple(PlannerEntry(p) for p in s["planners"]),
-                       time_limit=s["time_limit"], memory_mb=4096, grace=60.0)
+                       time_limit=s["time_limit"], memory_mb=4096, grace=grace)
 
 
 def parse_seeds(text: str):
@@ -72,7 +75,7 @@ def cells(recs) -> dict:
     by: dict = {}
     for r in recs:
         run = r["run"]
-        by.setdefault((run["source"], run["n"], run["planner"]["name"]), []).append(r)
+        by.setdefault((run["source"], run["n"], run["planner"]), []).append(r)
     out = {}
     for k, rs in sorted(by.items(), key=lambda kv: (kv[0][0], kv[0][1], kv[0][2])):
         ok = [r for r in rs if r.get("success")]
@@ -130,7 +133,7 @@ def fit(xs, ys):
 def growth(recs, planner: str = "stlcbot", env: str = "empty") -> str:
     """Time and memory against team size in one map: medians per size, the fitted slope per added robot
     (over every verified run, not the medians) and the log-log exponent of the medians."""
-    rows = [r for r in recs if r["run"]["source"] == env and r["run"]["planner"]["name"] == planner
+    rows = [r for r in recs if r["run"]["source"] == env and r["run"]["planner"] == planner
             and r.get("success")]
     sizes = sorted({r["run"]["n"] for r in rows})
     if len(sizes) < 2:
@@ -182,14 +185,25 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", default="0-9")
     ap.add_argument("--out", default="bench/data/scale")
     ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--wall", action="store_true",
+                    help="time limits in wall-clock seconds (default: CPU seconds of each run's process, "
+                         "STLPLAN_CLOCK=process, for a machine shared with other work)")
+    ap.add_argument("--grace", type=float, default=None,
+                    help="wall-clock seconds beyond the time limit before a run is killed (default 60 with "
+                         "--wall, else 1500: on a loaded machine CPU seconds take longer)")
     ap.add_argument("--table", nargs="+", metavar="DIR")
     ap.add_argument("--compare", nargs=2, metavar=("BEFORE", "AFTER"))
     a = ap.parse_args(argv)
     if a.sweep:
         from stlplan.benchmark import run_sweep
 
+        import os
+
+        if not a.wall:
+            os.environ["STLPLAN_CLOCK"] = "process"  # the workers inherit it
+        grace = a.grace if a.grace is not None else (60.0 if a.wall else 1500.0)
         out = Path(a.out) / a.sweep if a.sweep != "grid" else Path(a.out)
-        s = run_sweep(config(a.sweep, parse_seeds(a.seeds)), out, workers=a.workers, stream=sys.stdout)
+        s = run_sweep(config(a.sweep, parse_seeds(a.seeds), grace), out, workers=a.workers, stream=sys.stdout)
         print(json.dumps({"ran": s.ran, "verified": s.verified, "statuses": s.statuses}))
     if a.table:
         recs = load(a.table)
