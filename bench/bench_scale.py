@@ -151,10 +151,13 @@ def growth(recs, planner: str = "stlcbot", env: str = "empty") -> str:
         med_t.append(t)
         med_m.append(st.median(m) if m else None)
         lines.append(f"| {n} | {len(rs)} | {t:.2f} s | {_f(med_m[-1], '{:.0f}')} MiB | {d:.2f} s | {nd:.0f} |")
+    steps = [f"{a}->{b}: {(tb - ta) / (b - a):.3f} s" + (f", {(mb - ma) / (b - a):.2f} MiB" if ma and mb else "")
+             for a, b, ta, tb, ma, mb in zip(sizes, sizes[1:], med_t, med_t[1:], med_m, med_m[1:])]
+    lines += ["", "per added robot between sizes (medians): " + "; ".join(steps)]
     xs = [r["run"]["n"] for r in rows]
     a, b, _ = fit(xs, [r["result"]["runtime_s"] for r in rows])
     _, _, e = fit(sizes, med_t)
-    lines += ["", f"time: {b:.3f} s per added robot (least squares over the runs, {a:+.1f} s at 0), "
+    lines += [f"time: {b:.3f} s per added robot (least squares over the runs, {a:+.1f} s at 0), "
                   f"log-log exponent of the medians {e:.2f}"]
     mm = [(r["run"]["n"], r["peak_rss_mb"]) for r in rows if r.get("peak_rss_mb") is not None]
     if len({n for n, _ in mm}) >= 2:
@@ -176,6 +179,21 @@ def compare(a_dir, b_dir) -> str:
         q = y["t_med"] / x["t_med"] if x["t_med"] and y["t_med"] else None
         lines.append(f"| {k[0]} | {k[1]} | {k[2]} | {x['ok']}/{x['runs']} | {y['ok']}/{y['runs']} | {_f(x['t_med'])} s "
                      f"| {_f(y['t_med'])} s | {_f(q)} | {_f(x['ratio'], '{:.3f}')} | {_f(y['ratio'], '{:.3f}')} |")
+    # paired: the same run (map, size, planner, seed) before and after
+    ra = {(r["run"]["source"], r["run"]["n"], r["run"]["planner"], r["run"]["seed"]): r for r in load([a_dir])}
+    rb = {(r["run"]["source"], r["run"]["n"], r["run"]["planner"], r["run"]["seed"]): r for r in load([b_dir])}
+    both = [k for k in ra if k in rb and ra[k].get("success") and rb[k].get("success")]
+    lost = [k for k in ra if k in rb and ra[k].get("success") and not rb[k].get("success")]
+    won = [k for k in ra if k in rb and rb[k].get("success") and not ra[k].get("success")]
+    if both:
+        q = [rb[k]["result"]["runtime_s"] / ra[k]["result"]["runtime_s"] for k in both]
+        same = sum(1 for k in both if abs(rb[k]["result"]["metrics"]["path_length_total"]
+                                          - ra[k]["result"]["metrics"]["path_length_total"]) < 1e-6)
+        gm = math.exp(sum(math.log(x) for x in q) / len(q))
+        lines += ["", f"paired runs verified in both: {len(both)}; runtime after/before: geometric mean {gm:.3f}, "
+                      f"median {st.median(q):.3f}, range {min(q):.2f}-{max(q):.2f}; identical total length in "
+                      f"{same} of {len(both)}; verified before only: {len(lost)} {sorted(lost)}; after only: "
+                      f"{len(won)} {sorted(won)}"]
     return "\n".join(lines)
 
 
