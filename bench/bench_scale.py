@@ -43,10 +43,12 @@ SWEEPS = {
 }
 
 
-def config(sweep: str, seeds, grace: float = 60.0):
+def config(sweep: str, seeds, grace: float = 60.0, envs=None):
     from stlplan.benchmark import PlannerEntry, Source, SweepConfig
 
-    s = SWEEPS[sweep]
+    s = dict(SWEEPS[sweep])
+    if envs:
+        s["envs"] = tuple(envs)
     return SweepConfig(name=f"scale-{sweep}", sources=tuple(Source("env", e, tuple(s["sizes"])) for e in s["envs"]),
                        seeds=tuple(seeds), planners=tuple(PlannerEntry(p) for p in s["planners"]),
                        time_limit=s["time_limit"], memory_mb=4096, grace=grace)
@@ -203,6 +205,7 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", default="0-9")
     ap.add_argument("--out", default="bench/data/scale")
     ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--envs", help="comma-separated maps instead of the sweep's own")
     ap.add_argument("--wall", action="store_true",
                     help="time limits in wall-clock seconds (default: CPU seconds of each run's process, "
                          "STLPLAN_CLOCK=process, for a machine shared with other work)")
@@ -221,7 +224,8 @@ def main(argv=None) -> int:
             os.environ["STLPLAN_CLOCK"] = "process"  # the workers inherit it
         grace = a.grace if a.grace is not None else (60.0 if a.wall else 1500.0)
         out = Path(a.out) / a.sweep if a.sweep != "grid" else Path(a.out)
-        s = run_sweep(config(a.sweep, parse_seeds(a.seeds), grace), out, workers=a.workers, stream=sys.stdout)
+        envs = a.envs.split(",") if a.envs else None
+        s = run_sweep(config(a.sweep, parse_seeds(a.seeds), grace, envs), out, workers=a.workers, stream=sys.stdout)
         print(json.dumps({"ran": s.ran, "verified": s.verified, "statuses": s.statuses}))
     if a.table:
         recs = load(a.table)
