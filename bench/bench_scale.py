@@ -65,11 +65,12 @@ def parse_seeds(text: str):
 def load(dirs) -> list[dict]:
     from stlplan.benchmark import read_records
 
-    recs = []
+    recs: dict = {}
     for d in dirs:
         for p in sorted(Path(d).rglob("runs.jsonl")):
-            recs += read_records(p)
-    return recs
+            for r in read_records(p):
+                recs[r["key"]] = r  # a run recorded twice (two sweeps over one cell): the later file's
+    return list(recs.values())
 
 
 def cells(recs) -> dict:
