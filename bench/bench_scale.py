@@ -43,13 +43,14 @@ SWEEPS = {
 }
 
 
-def config(sweep: str, seeds, grace: float = 60.0, envs=None):
+def config(sweep: str, seeds, grace: float = 60.0, envs=None, options=None):
     from stlplan.benchmark import PlannerEntry, Source, SweepConfig
 
     s = dict(SWEEPS[sweep])
     if envs:
         s["envs"] = tuple(envs)
-    return SweepConfig(name=f"scale-{sweep}", sources=tuple(Source("env", e, tuple(s["sizes"])) for e in s["envs"]),
+    return SweepConfig(name=f"scale-{sweep}", sources=tuple(Source("env", e, tuple(s["sizes"]), dict(options or {}))
+                                                               for e in s["envs"]),
                        seeds=tuple(seeds), planners=tuple(PlannerEntry(p) for p in s["planners"]),
                        time_limit=s["time_limit"], memory_mb=4096, grace=grace)
 
@@ -78,11 +79,12 @@ def cells(recs) -> dict:
     by: dict = {}
     for r in recs:
         run = r["run"]
-        by.setdefault((run["source"], run["n"], run["planner"]), []).append(r)
+        src = run["source"] + "".join(f" {k}={v}" for k, v in sorted((run.get("options") or {}).items()))
+        by.setdefault((src, run["n"], run["planner"]), []).append(r)
     out = {}
     for k, rs in sorted(by.items(), key=lambda kv: (kv[0][0], kv[0][1], kv[0][2])):
         ok = [r for r in rs if r.get("success")]
-        times = [r["result"]["runtime_s"] for r in rs if r.get("result")]
+        times = [r["result"]["runtime_s"] for r in rs if r.get("result") and r["result"].get("runtime_s") is not None]
         okt = [r["result"]["runtime_s"] for r in ok]
         ratio = [r["result"]["metrics"]["path_length_total"] / r["lower_bound"] for r in ok
                  if r.get("lower_bound") and r["result"].get("metrics", {}).get("path_length_total")]
@@ -207,6 +209,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="bench/data/scale")
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--envs", help="comma-separated maps instead of the sweep's own")
+    ap.add_argument("--options", default="{}", help="environment options as JSON, e.g. '{\"sep_margin\": 0.3}'")
     ap.add_argument("--wall", action="store_true",
                     help="time limits in wall-clock seconds (default: CPU seconds of each run's process, "
                          "STLPLAN_CLOCK=process, for a machine shared with other work)")
@@ -226,7 +229,7 @@ def main(argv=None) -> int:
         grace = a.grace if a.grace is not None else (60.0 if a.wall else 1500.0)
         out = Path(a.out) / a.sweep if a.sweep != "grid" else Path(a.out)
         envs = a.envs.split(",") if a.envs else None
-        s = run_sweep(config(a.sweep, parse_seeds(a.seeds), grace, envs), out, workers=a.workers, stream=sys.stdout)
+        s = run_sweep(config(a.sweep, parse_seeds(a.seeds), grace, envs, json.loads(a.options)), out, workers=a.workers, stream=sys.stdout)
         print(json.dumps({"ran": s.ran, "verified": s.verified, "statuses": s.statuses}))
     if a.table:
         recs = load(a.table)
