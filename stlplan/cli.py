@@ -1,7 +1,8 @@
 """The ``stlplan`` command line.
 
 Subcommands: ``solve``, ``planners``, ``verify``, ``smooth``, ``simulate``, ``validate``,
-``scenario make|show``, ``plot``, ``animate``, ``bench run|report``, ``demo``. Run ``stlplan COMMAND --help``
+``scenario make|show``, ``plot``, ``animate``, ``view``, ``bench run|report``, ``demo``. Run
+``stlplan COMMAND --help``
 for each one's options and examples.
 
 Exit codes: 0 success; 1 the plan was not found or not verified; 2 bad input
@@ -211,7 +212,7 @@ def cmd_smooth(args) -> int:
     sc = _load_scenario(args.scenario)
     res = _load_result(args.result)
     check_result_matches(sc, res)
-    sc = _margin_scenario(sc, res, None)
+    sc = _margin_scenario(sc, res, None, by="both")
     opts = dict(parse_param(p) for p in (args.param or []))
     if args.mode is not None:
         opts["mode"] = args.mode
@@ -239,13 +240,22 @@ def cmd_smooth(args) -> int:
     return EXIT_OK if rep is not None and rep.success else EXIT_FAIL
 
 
-def _margin_scenario(sc, res, override):
+def _margin_scenario(sc, res, override, by: str = "scenario"):
     """The scenario with the margin to judge ``res`` by: ``override`` (``--epsilon``) when given, else
-    the epsilon the result was planned with (``metrics["epsilon"]``, e.g. from ``solve --epsilon``),
-    else the scenario's; a line on stderr (with ``--verbose``) when it differs from the scenario's."""
+    ``by="scenario"`` the scenario's (the problem the plan must solve: ``verify``), ``"plan"`` the epsilon
+    the result was planned with (``metrics["epsilon"]``, from ``solve --epsilon``; ``simulate`` tests
+    that plan's promise) or ``"both"`` the larger of the two (``smooth`` keeps the plan's margin, never
+    less than the scenario's); a line on stderr (with ``--verbose``) when it differs from the scenario's."""
     from .result import planned_epsilon
 
-    eps = planned_epsilon(res, sc.epsilon) if override is None else override
+    if override is not None:
+        eps = override
+    elif by == "scenario":
+        eps = sc.epsilon
+    else:
+        eps = planned_epsilon(res, sc.epsilon)
+        if by == "both":
+            eps = max(eps, sc.epsilon)
     out = sc.with_epsilon(eps)
     if out.epsilon != sc.epsilon:
         _info(f"epsilon {out.epsilon:g} m ({'--epsilon' if override is not None else 'planned, from the result'}; "
@@ -266,7 +276,7 @@ def cmd_simulate(args) -> int:
     check_result_matches(sc, res)
     if res.status != Status.SOLVED:
         raise CLIError(f"result: status is {res.status.value!r}, not 'solved': there is no plan to execute")
-    sc = _margin_scenario(sc, res, args.epsilon)
+    sc = _margin_scenario(sc, res, args.epsilon, by="plan")
     extra = dict(parse_param(p) for p in (args.param or []))
     known = {"kx", "ky", "ktheta", "kp", "settle"}
     for k in extra:
@@ -322,8 +332,8 @@ def cmd_scenario_make(args) -> int:
     from . import envs
     from .scenario import save_scenario, scenario_to_dict
 
-    if args.env not in envs.ENV_NAMES:
-        raise CLIError(f"--env: unknown environment {args.env!r} (known: {', '.join(envs.ENV_NAMES)})")
+    if args.env not in envs.ALL_ENV_NAMES:
+        raise CLIError(f"--env: unknown environment {args.env!r} (known: {', '.join(envs.ALL_ENV_NAMES)})")
     if args.robots is not None and args.robots < 1:
         raise CLIError("--robots must be >= 1")
     out = _check_output(args.output) if args.output and args.output != STDIO else None
@@ -434,6 +444,28 @@ def cmd_animate(args) -> int:
     return EXIT_OK
 
 
+def cmd_view(args) -> int:
+    from .view import write_html
+
+    out = _check_output(args.output, (".html", ".htm"))
+    if args.max_runs < 0:
+        raise CLIError("--max-runs must be >= 0")
+    if args.label is not None and len(args.label) != len(args.result):
+        raise CLIError(f"--label: give one per RESULT ({len(args.result)}), got {len(args.label)}")
+    if sum(str(r) == STDIO for r in args.result) > 1:
+        raise CLIError("result: standard input ('-') can be read once; give files")
+    sc = _load_scenario(args.scenario, semantic=False)
+    results = []
+    for r in args.result:  # files stay names (named in errors, matched with the runs' "result")
+        results.append(_load_result(r) if str(r) == STDIO else r)
+    info = _warnings_to_stderr(write_html, sc, results, out, runs=args.runs or None, labels=args.label,
+                               verify=args.verify, max_runs=args.max_runs)
+    runs = f", {info['runs']} executed run{'s' * (info['runs'] != 1)}" if args.runs else ""
+    _out(f"wrote {out}: {info['results']} result{'s' * (info['results'] != 1)}, {info['robots']} "
+         f"robot{'s' * (info['robots'] != 1)}{runs}, {info['bytes'] / 1000:.0f} kB")
+    return EXIT_OK
+
+
 def cmd_demo(args) -> int:
     from .demo import run_demo
 
@@ -475,6 +507,7 @@ def build_parser() -> argparse.ArgumentParser:
   stlplan verify s.json r.json
   stlplan plot s.json r.json -o plan.png
   stlplan animate s.json r.json -o run.gif --fps 10 --speed 2
+  stlplan view s.json r.json -o plan.html
   stlplan solve s.json -p stlcbot -o - | stlplan verify s.json -
 
 conventions: `-` is standard input as SCENARIO or RESULT and standard output as `-o -`; every command
@@ -539,7 +572,7 @@ exit codes: 0 verified success, 1 a check failed, 2 unreadable input""", par)
     p.add_argument("result", metavar="RESULT", help="result file (- for standard input)")
     p.add_argument("--json", action="store_true", help="print the full report as JSON")
     p.add_argument("--epsilon", type=float, default=None, metavar="E",
-                   help="judge with margin E m (default: the result's metrics.epsilon, else the scenario's)")
+                   help="judge with margin E m instead of the scenario's epsilon")
 
     p = _sub(subs, "smooth", cmd_smooth, "smooth a result (CasADi, IPOPT) and write it",
              "Smooth RESULT for SCENARIO: unicycle trajectories under each robot's limits, shorter and\n"
@@ -622,12 +655,14 @@ exit codes: 0 valid, 2 invalid (the reason names the field, e.g. robots[2].size:
     ss = p.add_subparsers(dest="scenario_command", metavar="ACTION")
     q = _sub(ss, "make", cmd_scenario_make, "generate a scenario from a named environment",
              "Generate a scenario from one of stlplan.envs' environments (empty, cross-hall, forest,\n"
-             "bugtrap, ...) and write it as JSON (to stdout without -o).",
+             "bugtrap, and the tight-coordination families alcove, corridor-swap, dense, crossing)\n"
+             "and write it as JSON (to stdout without -o).",
              """examples:
   stlplan scenario make --env forest --robots 12 --seed 3 -o s.json
   stlplan scenario make --env cross-hall --robots 4 -o hall4.json
   stlplan scenario make --env bugtrap --query --seed 1 -o q.json    (single-robot query)
-  stlplan scenario make --env forest --robots 4 --option epsilon=0.05 -o f4.json""", par)
+  stlplan scenario make --env forest --robots 4 --option epsilon=0.05 -o f4.json
+  stlplan scenario make --env alcove --robots 3 --seed 2 --option pockets=2 -o alcove3.json""", par)
     q.add_argument("--env", required=True, metavar="NAME", help="environment name")
     q.add_argument("--robots", "-n", type=int, default=1, metavar="N", help="number of robots (default 1)")
     q.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
@@ -681,6 +716,28 @@ exit codes: 0 valid, 2 invalid (the reason names the field, e.g. robots[2].size:
     p.add_argument("--width", type=float, default=6.0, metavar="IN", help="width in inches (default 6)")
     p.add_argument("--colors", type=int, metavar="N",
                    help="GIF palette size, 2-255 (default 64, 128 beyond 10 robots)")
+
+    p = _sub(subs, "view", cmd_view, "write an interactive HTML viewer of plans",
+             "Write one self-contained HTML file (works offline: no network, script and styles inline) to look\n"
+             "at plans of SCENARIO: a time slider with play/pause and speed; per RESULT a map (obstacles, moving\n"
+             "obstacles, the spec's regions, footprints, names and trails) and, below it, each robot's speed and\n"
+             "turn rate, the pairwise minimum clearance and the mission's safety robustness over time; hover a\n"
+             "robot for its state and clearance. Several RESULTs sit side by side on one slider; --runs draws\n"
+             "executed runs of `stlplan simulate` as faint trails around the plan.",
+             """examples:
+  stlplan view s.json r.json -o plan.html
+  stlplan view s.json r.json r_smooth.json --label stlcbot --label smoothed -o compare.html
+  stlplan view s.json r.json --runs runs.json -o runs.html
+  stlplan view s.json r.json --verify -o plan.html      (also show the verifier's verdict)
+
+exit codes: 0 written, 2 bad input (e.g. a result that is not solved: one line naming the file)""", par)
+    p.add_argument("scenario", metavar="SCENARIO", help="scenario file (- for standard input)")
+    p.add_argument("result", metavar="RESULT", nargs="+", help="solved result file(s), one panel each")
+    p.add_argument("-o", "--output", required=True, metavar="HTML", help="HTML file to write (.html)")
+    p.add_argument("--runs", action="append", metavar="RUNS", help="executed runs (stlplan.simruns/1 JSON; repeatable)")
+    p.add_argument("--label", action="append", metavar="TEXT", help="panel title, one per RESULT (repeatable)")
+    p.add_argument("--max-runs", type=int, default=50, metavar="N", help="most executed runs drawn per result (default 50)")
+    p.add_argument("--verify", action="store_true", help="also run the verifier on each plan and show its verdict")
 
     from .cli_bench import add_bench_parser
 
