@@ -84,17 +84,9 @@ def _key(rec: dict) -> tuple:
 
 def _published(name: str, n: int, seed: int):
     """The published SP+ST-RRT* sum of costs and runtime of an ST-GCS instance (None when unsolved)."""
-    from stlplan.importers import stgcs_data_dir
+    from stlplan.benchmark.stgcs_compare import published_instance
 
-    path = os.path.join(str(stgcs_data_dir(None)), "results.json")
-    with open(path) as f:
-        res = json.load(f)["results"][name]
-    meth = "SP+ST-RRTStar" if "SP+ST-RRTStar" in res else "SP+ST-RRTStar-C"
-    cell = res[meth].get(str(n))
-    if cell is None or seed >= len(cell["costs_per_instance"]):
-        return meth, None, None
-    c = cell["costs_per_instance"][seed]
-    return meth, (float(sum(c)) if c else None), float(cell["runtime_s_all"][seed])
+    return published_instance("sp-strrtstar", name, n, seed)
 
 
 def _ranges(text: str) -> list[int]:

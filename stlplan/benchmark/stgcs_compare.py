@@ -24,9 +24,10 @@ from __future__ import annotations
 import json
 import math
 import statistics
+from functools import lru_cache
 from pathlib import Path
 
-__all__ = ["PUBLISHED_METHOD", "stgcs_markdown", "stgcs_sum_of_costs"]
+__all__ = ["PUBLISHED_METHOD", "published_instance", "stgcs_markdown", "stgcs_sum_of_costs"]
 
 #: our planner -> the published methods it reproduces (``results.json``'s names), the first one a map
 #: has is used (ST-RRT*: the plain variant where published, simple2d, else the "-C" one)
@@ -35,9 +36,14 @@ PUBLISHED_METHOD = {"pbs-stgcs": ("PBS+STGCS",), "sp-stgcs": ("SP+STGCS",), "rp-
 _MAPS = ("empty2d", "simple2d", "complex2d")
 
 
-def _published(data_dir: Path) -> dict:
-    with open(data_dir / "results.json") as f:
+@lru_cache(maxsize=4)
+def _published_file(path: str) -> dict:
+    with open(path) as f:
         return json.load(f)["results"]
+
+
+def _published(data_dir: Path) -> dict:
+    return _published_file(str(Path(data_dir) / "results.json"))
 
 
 def _original_here(data_dir: Path) -> dict:
@@ -52,17 +58,42 @@ def _original_here(data_dir: Path) -> dict:
     return out
 
 
-def _instance_index(map_name: str, n: int, seed: int, data_dir: Path) -> int | None:
-    """Position of instance ``seed`` in its (map, n) list: the index of ``costs_per_instance``."""
-    from ..importers import stgcs_instances
+@lru_cache(maxsize=4096)
+def _instance(map_name: str, n: int, seed: int, data_dir: str) -> tuple[int, tuple[tuple[str, float], ...]]:
+    """The instance's index in its (map, n) list (that of ``costs_per_instance``) and its robots' start
+    times, from :func:`stlplan.importers.load_stgcs` (built once per instance)."""
+    from ..importers import load_stgcs
 
-    seeds = [s for m, k, s in stgcs_instances(data_dir) if m == map_name and k == n]
-    return seeds.index(seed) if seed in seeds else None
+    sc = load_stgcs(map_name, int(n), int(seed), data_dir=data_dir)
+    return int(sc.meta["stgcs"]["index"]), tuple((r.name, float(r.start_time)) for r in sc.robots)
+
+
+def _method(planner: str, published_map: dict) -> str | None:
+    """The published method a map has for ``planner`` (the first of :data:`PUBLISHED_METHOD`'s)."""
+    return next((x for x in PUBLISHED_METHOD.get(planner, ()) if x in published_map), None)
+
+
+def published_instance(planner: str, map_name: str, n: int, seed: int,
+                       data_dir: str | Path | None = None) -> tuple[str | None, float | None, float | None]:
+    """The published result of ``planner``'s method on one instance: ``(method, sum of costs [s] or
+    None where it failed, runtime [s] or None)``; ``(None, None, None)`` for a planner or cell that was
+    not published."""
+    from ..importers import stgcs_data_dir
+
+    ddir = stgcs_data_dir(data_dir)
+    pub = _published(ddir).get(map_name, {})
+    method = _method(planner, pub)
+    cell = pub.get(method, {}).get(str(n)) if method else None
+    if cell is None:
+        return method, None, None
+    k = _instance(map_name, n, seed, str(ddir))[0]
+    c = cell["costs_per_instance"][k]
+    return method, (float(sum(c)) if c else None), float(cell["runtime_s_all"][k])
 
 
 def stgcs_sum_of_costs(rec: dict, data_dir: Path | None = None) -> float | None:
     """ST-GCS's sum of costs of a verified run: per robot, arrival time minus start time [s] (the
-    scenario rebuilt for the start times); ``None`` for a run that was not verified."""
+    instance's start times); ``None`` for a run that was not verified."""
     if not rec.get("success"):
         return None
     m = (rec.get("result") or {}).get("metrics") or {}
@@ -71,11 +102,11 @@ def stgcs_sum_of_costs(rec: dict, data_dir: Path | None = None) -> float | None:
     arrival = m.get("arrival")
     if not isinstance(arrival, dict):
         return None
-    from ..importers import load_stgcs
+    from ..importers import stgcs_data_dir
 
     run = rec["run"]
-    sc = load_stgcs(run["scenario_ref"], int(run["n"]), int(run["seed"]), data_dir=data_dir)
-    return float(sum(float(arrival[r.name]) - r.start_time for r in sc.robots))
+    start = _instance(run["scenario_ref"], int(run["n"]), int(run["seed"]), str(stgcs_data_dir(data_dir)))[1]
+    return float(sum(float(arrival[name]) - t0 for name, t0 in start))
 
 
 def _fmt(x, d=2) -> str:
@@ -118,11 +149,11 @@ def stgcs_markdown(records: list[dict], data_dir: str | Path | None = None) -> s
         for r in rs:
             cells.setdefault((r["run"]["scenario_ref"], int(r["run"]["n"])), []).append(r)
         for (m, n), cs in sorted(cells.items(), key=lambda kv: (_MAPS.index(kv[0][0]), kv[0][1])):
-            method = next((x for x in methods if x in pub.get(m, {})), None)
+            method = _method(planner, pub.get(m, {}))
             P = pub.get(m, {}).get(method, {}).get(str(n)) if method else None
             if P is None:
                 continue
-            idx = [_instance_index(m, n, int(r["run"]["seed"]), ddir) for r in cs]
+            idx = [_instance(m, n, int(r["run"]["seed"]), str(ddir))[0] for r in cs]
             costs_t, rt_t = P["costs_per_instance"], P["runtime_s_all"]
             soc = [stgcs_sum_of_costs(r, ddir) for r in cs]
             ok = [k for k, r in enumerate(cs) if r.get("success")]
